@@ -1,0 +1,5 @@
+"""Command line: bearing_sim."""
+
+
+def main(argv=None) -> int:
+    return 0
