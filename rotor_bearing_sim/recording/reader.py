@@ -1,0 +1,531 @@
+"""
+Read a recording into numpy arrays, fast, including unfinished (truncated) files.
+
+The file is scanned linearly record by record (no summary needed), so a file cut by SIGKILL or
+power loss is read up to its last complete chunk; ``Recording.recovery`` says how much was
+recovered. PointCloud2 payloads are decoded per topic with numpy: the CDR header of the first
+block fixes the layout, later blocks with an identical header (only the stamp differs) are
+sliced at the same offset, joined per chunk and viewed as one structured array.
+"""
+
+from dataclasses import dataclass, field
+import json
+import mmap
+import os
+import re
+import struct
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+import zstandard
+
+MAGIC = b'\x89MCAP0\r\n'
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
+OP_METADATA, OP_DATA_END = 0x0C, 0x0F
+POINTCLOUD2 = 'sensor_msgs/msg/PointCloud2'
+FLOAT64_MSG = 'std_msgs/msg/Float64'
+RUN_METADATA_NAME = 'rotor_bearing_sim'
+VIBRATION_FIELDS = ('t', 'x', 'y', 'vx', 'vy', 'ax', 'ay')
+# PointField datatype -> numpy base type
+_POINTFIELD_TYPES = {1: 'i1', 2: 'u1', 3: 'i2', 4: 'u2', 5: 'i4', 6: 'u4', 7: 'f4', 8: 'f8'}
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+_RECORD_HEAD = struct.Struct('<BQ')
+_MESSAGE_HEAD = struct.Struct('<HIQQ')
+_CHUNK_HEAD = struct.Struct('<QQQI')
+_ROLLER_FIELD_RE = re.compile(r'^(.*?)_?(\d+)$')
+
+
+class RecordingReadError(Exception):
+    """A recording cannot be read (missing, not MCAP, nothing recoverable)."""
+
+    def __init__(self, path: str, reason: str):
+        super().__init__("cannot read recording '%s': %s" % (path, reason))
+        self.path = path
+        self.reason = reason
+
+
+@dataclass
+class Recovery:
+    """How much of a file was read: complete, or up to its last complete chunk."""
+
+    complete: bool
+    bytes_read: int
+    file_size: int
+    chunks: int
+    messages: int
+    problem: str = ''
+
+    def describe(self) -> str:
+        """Return a one-line summary."""
+        if self.complete:
+            return 'complete file: %d messages in %d chunks' % (self.messages, self.chunks)
+        return ('unfinished file: recovered %d messages in %d complete chunks, %d of %d bytes '
+                '(%.1f %%)%s' % (self.messages, self.chunks, self.bytes_read, self.file_size,
+                                 100.0 * self.bytes_read / max(self.file_size, 1),
+                                 '; ' + self.problem if self.problem else ''))
+
+
+@dataclass
+class Channel:
+    """One topic of a recording."""
+
+    channel_id: int
+    topic: str
+    schema_name: str
+    message_encoding: str
+    metadata: Dict[str, str]
+
+
+@dataclass
+class _PointCloudLayout:
+    """The fixed part of one topic's PointCloud2 CDR payloads."""
+
+    prefix: np.ndarray      # payload bytes after the stamp up to the data bytes (uint8)
+    mask: np.ndarray        # 1 where a prefix byte is significant, 0 on CDR padding
+    data_start: int         # offset of the data bytes in the payload
+    data_length: int
+    total_length: int       # payload length
+    dtype: np.dtype
+    rows: int
+
+
+@dataclass
+class _TopicData:
+    """Per-topic accumulation while scanning."""
+
+    layout: Optional[_PointCloudLayout] = None
+    parts: List[np.ndarray] = field(default_factory=list)      # structured rows per chunk
+    stamps_ns: List[np.ndarray] = field(default_factory=list)  # block stamps per chunk
+    rows: List[np.ndarray] = field(default_factory=list)       # rows per block per chunk
+    log_times: List[int] = field(default_factory=list)
+    payloads: List[bytes] = field(default_factory=list)        # non-PointCloud2 messages
+
+
+def _string(buf, pos: int) -> Tuple[str, int]:
+    n = _U32.unpack_from(buf, pos)[0]
+    return bytes(buf[pos + 4:pos + 4 + n]).decode('utf-8'), pos + 4 + n
+
+
+def _string_map(buf, pos: int) -> Tuple[Dict[str, str], int]:
+    n = _U32.unpack_from(buf, pos)[0]
+    end, pos, out = pos + 4 + n, pos + 4, {}
+    while pos < end:
+        key, pos = _string(buf, pos)
+        value, pos = _string(buf, pos)
+        out[key] = value
+    return out, end
+
+
+def _align(pos: int, n: int) -> int:
+    """Align a CDR payload offset (counted after the 4-byte encapsulation header)."""
+    return 4 + (((pos - 4) + n - 1) // n) * n
+
+
+def parse_pointcloud2(payload) -> Dict:
+    """
+    Parse a PointCloud2 CDR payload (little-endian) into its fields; data as offsets.
+
+    'padding' lists the (start, end) offsets of CDR alignment bytes, whose content is
+    undefined (rclpy leaves them uninitialised).
+    """
+    if bytes(payload[:2]) != b'\x00\x01':
+        raise ValueError('not a little-endian CDR payload')
+    padding = []
+
+    def align(pos):
+        aligned = _align(pos, 4)
+        if aligned > pos:
+            padding.append((pos, aligned))
+        return aligned
+
+    sec, nanosec = struct.unpack_from('<iI', payload, 4)
+    pos = 12
+    n = _U32.unpack_from(payload, pos)[0]
+    frame_id = bytes(payload[pos + 4:pos + 4 + n]).rstrip(b'\x00').decode('utf-8')
+    pos = align(pos + 4 + n)
+    height, width, n_fields = struct.unpack_from('<III', payload, pos)
+    pos += 12
+    fields = []
+    for _ in range(n_fields):
+        n = _U32.unpack_from(payload, pos)[0]
+        name = bytes(payload[pos + 4:pos + 4 + n]).rstrip(b'\x00').decode('utf-8')
+        pos = align(pos + 4 + n)
+        offset = _U32.unpack_from(payload, pos)[0]
+        datatype = payload[pos + 4]
+        pos = align(pos + 5)
+        count = _U32.unpack_from(payload, pos)[0]
+        pos += 4
+        fields.append((name, offset, datatype, count))
+    is_bigendian = bool(payload[pos])
+    pos = align(pos + 1)
+    point_step, row_step, data_length = struct.unpack_from('<III', payload, pos)
+    data_start = pos + 12
+    return {'sec': sec, 'nanosec': nanosec, 'frame_id': frame_id, 'height': height,
+            'width': width, 'fields': fields, 'is_bigendian': is_bigendian,
+            'point_step': point_step, 'row_step': row_step, 'data_start': data_start,
+            'data_length': data_length, 'padding': padding,
+            'total_length': data_start + data_length + 1}
+
+
+def _layout_of(payload) -> _PointCloudLayout:
+    info = parse_pointcloud2(payload)
+    order = '>' if info['is_bigendian'] else '<'
+    names, formats, offsets = [], [], []
+    for name, offset, datatype, count in info['fields']:
+        if datatype not in _POINTFIELD_TYPES:
+            raise ValueError('PointField %s has unknown datatype %d' % (name, datatype))
+        base = order + _POINTFIELD_TYPES[datatype]
+        names.append(name)
+        formats.append((base, (count,)) if count > 1 else base)
+        offsets.append(offset)
+    dtype = np.dtype({'names': names, 'formats': formats, 'offsets': offsets,
+                      'itemsize': info['point_step']})
+    rows = info['height'] * info['width']
+    if rows * info['point_step'] != info['data_length']:
+        raise ValueError('PointCloud2 data has %d bytes, not %d rows x %d' % (
+            info['data_length'], rows, info['point_step']))
+    start = info['data_start']
+    mask = np.ones(start - 12, dtype=np.uint8)
+    for begin, end in info['padding']:
+        mask[begin - 12:end - 12] = 0
+    prefix = np.frombuffer(bytes(payload[12:start]), dtype=np.uint8) & mask
+    return _PointCloudLayout(prefix=prefix, mask=mask, data_start=start,
+                             data_length=info['data_length'],
+                             total_length=info['total_length'], dtype=dtype, rows=rows)
+
+
+class Recording:
+    """A recording read into memory: channels, metadata, per-topic arrays."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self.profile = ''
+        self.library = ''
+        self.schemas: Dict[int, Tuple[str, str, bytes]] = {}
+        self.channels: Dict[int, Channel] = {}
+        self.metadata: List[Tuple[str, Dict[str, str]]] = []
+        self.recovery = Recovery(False, 0, 0, 0, 0)
+        self._data: Dict[int, _TopicData] = {}
+        self._tables: Dict[str, Dict[str, np.ndarray]] = {}
+        self._read()
+
+    # -- scanning ------------------------------------------------------------------------
+    def _read(self) -> None:
+        try:
+            size = os.path.getsize(self.path)
+            stream = open(self.path, 'rb')
+        except OSError as error:
+            raise RecordingReadError(self.path, error.strerror or str(error)) from None
+        with stream:
+            if size < len(MAGIC):
+                raise RecordingReadError(self.path, 'file is empty or too short (%d bytes)'
+                                         % size)
+            buf = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
+            try:
+                self._scan(buf, size)
+            finally:
+                del buf
+
+    def _scan(self, buf, size: int) -> None:
+        if buf[:8] != MAGIC:
+            raise RecordingReadError(self.path, 'not an MCAP file (bad magic bytes)')
+        pos, chunks, complete, problem = 8, 0, False, ''
+        decompressor = zstandard.ZstdDecompressor()
+        while pos < size:
+            if pos + 9 > size:
+                problem = 'file ends inside a record header at byte %d' % pos
+                break
+            opcode, length = _RECORD_HEAD.unpack_from(buf, pos)
+            body, end = pos + 9, pos + 9 + length
+            if end > size:
+                problem = 'last record (opcode 0x%02x) cut at byte %d of %d' % (
+                    opcode, size, end)
+                break
+            try:
+                if opcode == OP_CHUNK:
+                    self._read_chunk(buf, body, end, decompressor)
+                    chunks += 1
+                elif opcode == OP_FOOTER:
+                    complete = end + 8 <= size and buf[end:end + 8] == MAGIC
+                    pos = end
+                    break
+                else:
+                    self._read_record(opcode, memoryview(buf)[body:end])
+            except (ValueError, struct.error, zstandard.ZstdError, UnicodeDecodeError) as error:
+                problem = 'record at byte %d is corrupt (%s)' % (pos, error)
+                break
+            pos = end
+        messages = sum(len(d.log_times) for d in self._data.values())
+        self.recovery = Recovery(complete=complete and not problem, bytes_read=pos,
+                                 file_size=size, chunks=chunks, messages=messages,
+                                 problem=problem)
+        if not self.channels and not complete:
+            raise RecordingReadError(self.path, 'nothing recoverable (%s)' % (
+                problem or 'no channels'))
+
+    def _read_chunk(self, buf, body: int, end: int, decompressor) -> None:
+        _, _, uncompressed_size, _ = _CHUNK_HEAD.unpack_from(buf, body)
+        compression, pos = _string(buf, body + _CHUNK_HEAD.size)
+        records_length = _U64.unpack_from(buf, pos)[0]
+        start = pos + 8
+        if start + records_length > end:
+            raise ValueError('chunk records overrun the chunk')
+        raw = memoryview(buf)[start:start + records_length]
+        if compression == 'zstd':
+            records = decompressor.decompress(raw, max_output_size=uncompressed_size)
+        elif compression == '':
+            records = bytes(raw)
+        elif compression == 'lz4':
+            import lz4.frame  # only when such a file appears
+            records = lz4.frame.decompress(bytes(raw))
+        else:
+            raise ValueError('unknown chunk compression %r' % compression)
+        if len(records) != uncompressed_size:
+            raise ValueError('chunk decompressed to %d bytes, not %d' % (
+                len(records), uncompressed_size))
+        self._read_records(memoryview(records))
+
+    def _read_records(self, view) -> None:
+        """Read the records of one chunk, PointCloud2 payloads batched per topic."""
+        pos, n = 0, len(view)
+        batches: Dict[int, List] = {}
+        while pos < n:
+            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+            body, end = pos + 9, pos + 9 + length
+            if end > n:
+                raise ValueError('chunk record overruns the chunk')
+            if opcode == OP_MESSAGE:
+                channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, body)
+                batches.setdefault(channel_id, []).append((log_time, view[body + 22:end]))
+            else:
+                self._read_record(opcode, view[body:end])
+            pos = end
+        for channel_id, messages in batches.items():
+            self._add_messages(channel_id, messages)
+
+    def _read_record(self, opcode: int, view) -> None:
+        if opcode == OP_HEADER:
+            self.profile, pos = _string(view, 0)
+            self.library, _ = _string(view, pos)
+        elif opcode == OP_SCHEMA:
+            schema_id = _U16.unpack_from(view, 0)[0]
+            name, pos = _string(view, 2)
+            encoding, pos = _string(view, pos)
+            n = _U32.unpack_from(view, pos)[0]
+            self.schemas[schema_id] = (name, encoding, bytes(view[pos + 4:pos + 4 + n]))
+        elif opcode == OP_CHANNEL:
+            channel_id, schema_id = struct.unpack_from('<HH', view, 0)
+            topic, pos = _string(view, 4)
+            encoding, pos = _string(view, pos)
+            metadata, _ = _string_map(view, pos)
+            if channel_id not in self.channels:
+                schema_name = self.schemas.get(schema_id, ('', '', b''))[0]
+                self.channels[channel_id] = Channel(channel_id, topic, schema_name, encoding,
+                                                    metadata)
+        elif opcode == OP_MESSAGE:
+            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, 0)
+            self._add_messages(channel_id, [(log_time, view[22:])])
+        elif opcode == OP_METADATA:
+            name, pos = _string(view, 0)
+            metadata, _ = _string_map(view, pos)
+            self.metadata.append((name, metadata))
+
+    def _add_messages(self, channel_id: int, messages: List) -> None:
+        channel = self.channels.get(channel_id)
+        if channel is None:
+            raise ValueError('message on unknown channel %d' % channel_id)
+        data = self._data.setdefault(channel_id, _TopicData())
+        if channel.schema_name != POINTCLOUD2 or channel.message_encoding != 'cdr':
+            for log_time, payload in messages:
+                data.log_times.append(log_time)
+                data.payloads.append(bytes(payload))
+            return
+        layout = data.layout
+        if layout is None:
+            layout = data.layout = _layout_of(messages[0][1])
+        same, odd = [], []
+        for log_time, payload in messages:
+            data.log_times.append(log_time)
+            (same if len(payload) == layout.total_length else odd).append(payload)
+        if same:
+            # Stamp and header of every block in one array: rows whose significant header
+            # bytes differ from the first block's are decoded on their own.
+            heads = np.frombuffer(b''.join([p[4:layout.data_start] for p in same]),
+                                  dtype=np.uint8).reshape(len(same), layout.data_start - 4)
+            differs = ((heads[:, 8:] & layout.mask) != layout.prefix).any(axis=1)
+            if differs.any():
+                odd.extend(p for p, d in zip(same, differs) if d)
+                same = [p for p, d in zip(same, differs) if not d]
+                heads = heads[~differs]
+            if same:
+                start, stop = layout.data_start, layout.data_start + layout.data_length
+                self._append_batch(data, layout, [p[start:stop] for p in same],
+                                   np.ascontiguousarray(heads[:, :8]).tobytes(),
+                                   np.full(len(same), layout.rows))
+        for payload in odd:  # a block whose header differs: decode it on its own
+            other = _layout_of(payload)
+            if other.dtype != layout.dtype:
+                raise ValueError('PointCloud2 fields changed within topic %s' % channel.topic)
+            self._append_batch(data, other, [payload[other.data_start:other.data_start +
+                                                     other.data_length]],
+                               bytes(payload[4:12]), [other.rows])
+
+    @staticmethod
+    def _append_batch(data: _TopicData, layout, slices, stamps, rows) -> None:
+        joined = b''.join(slices)
+        data.parts.append(np.frombuffer(joined, dtype=layout.dtype))
+        stamp = np.frombuffer(stamps, dtype=[('sec', '<i4'), ('nsec', '<u4')])
+        data.stamps_ns.append(stamp['sec'].astype(np.int64) * 1_000_000_000 + stamp['nsec'])
+        data.rows.append(np.asarray(rows, dtype=np.int64))
+
+    # -- access --------------------------------------------------------------------------
+    @property
+    def topics(self) -> List[str]:
+        """Return the recorded topic names."""
+        return [c.topic for c in self.channels.values()]
+
+    def channel(self, topic: str) -> Channel:
+        """Return the channel of a topic (full name, or a unique last name segment)."""
+        matches = [c for c in self.channels.values() if c.topic == topic]
+        if not matches:
+            matches = [c for c in self.channels.values()
+                       if c.topic.rsplit('/', 1)[-1] == topic.rsplit('/', 1)[-1]]
+        if len(matches) != 1:
+            raise KeyError("topic '%s' not in recording '%s' (topics: %s)" % (
+                topic, self.path, ', '.join(self.topics)))
+        return matches[0]
+
+    def message_count(self, topic: str) -> int:
+        """Return the number of messages recorded on a topic."""
+        data = self._data.get(self.channel(topic).channel_id)
+        return len(data.log_times) if data else 0
+
+    def log_times_ns(self, topic: str) -> np.ndarray:
+        """Return the log times (ns, sim time) of a topic's messages."""
+        data = self._data.get(self.channel(topic).channel_id)
+        return np.asarray(data.log_times if data else [], dtype=np.int64)
+
+    def payloads(self, topic: str) -> List[bytes]:
+        """Return the raw CDR payloads of a non-PointCloud2 topic."""
+        data = self._data.get(self.channel(topic).channel_id)
+        return list(data.payloads) if data else []
+
+    def table(self, topic: str) -> Dict[str, np.ndarray]:
+        """
+        Return a PointCloud2 topic as concatenated columns (one array per field).
+
+        Adds 'stamp_s' (the block stamp of every row, s) and, when a field 't' exists
+        (seconds after the stamp), replaces 't' by the absolute time in s. A field with count
+        > 1 is an (n, count) array.
+        """
+        channel = self.channel(topic)
+        if channel.topic in self._tables:
+            return self._tables[channel.topic]
+        if channel.schema_name != POINTCLOUD2:
+            raise KeyError("topic '%s' is %s, not %s" % (
+                topic, channel.schema_name, POINTCLOUD2))
+        data = self._data.get(channel.channel_id)
+        if data is None or not data.parts:
+            return {}
+        total = sum(len(part) for part in data.parts)
+        dtype = data.parts[0].dtype
+        out = {}
+        for name in dtype.names:
+            sub = dtype.fields[name][0]
+            column = np.empty((total,) + sub.shape, dtype=sub.base.newbyteorder('='))
+            start = 0
+            for part in data.parts:  # one copy, part by part, straight into the result
+                column[start:start + len(part)] = part[name]
+                start += len(part)
+            out[name] = column
+        stamps_s = np.concatenate(data.stamps_ns) * 1e-9
+        out['stamp_s'] = np.repeat(stamps_s, np.concatenate(data.rows))
+        if 't' in out:
+            out['t'] += out['stamp_s']
+        self._tables[channel.topic] = out
+        return out
+
+    def _find_topic(self, fields) -> str:
+        for c in self.channels.values():
+            data = self._data.get(c.channel_id)
+            if data is not None and data.layout is not None and all(
+                    f in data.layout.dtype.names for f in fields):
+                return c.topic
+        raise KeyError("no PointCloud2 topic with fields %s in '%s'" % (
+            ', '.join(fields), self.path))
+
+    def vibration(self, topic: Optional[str] = None) -> Dict[str, np.ndarray]:
+        """Return the vibration blocks: t (absolute, s), x, y (m), vx, vy (m/s), ax, ay."""
+        table = self.table(topic or self._find_topic(VIBRATION_FIELDS))
+        return {name: table[name] for name in VIBRATION_FIELDS}
+
+    def contact_forces(self, topic: Optional[str] = None) -> Dict[str, np.ndarray]:
+        """
+        Return the contact-force blocks: t (absolute, s) and per-roller (n, Nb) arrays.
+
+        Fields named like 'q_in_0', 'q_in_1'... (or one field with count Nb) are grouped into
+        one (n, Nb) array under their common prefix ('q_in').
+        """
+        if topic is None:
+            candidates = [c.topic for c in self.channels.values()
+                          if c.schema_name == POINTCLOUD2 and 'force' in c.topic]
+            if len(candidates) != 1:
+                raise KeyError("no single contact-force topic in '%s' (topics: %s)" % (
+                    self.path, ', '.join(self.topics)))
+            topic = candidates[0]
+        table = self.table(topic)
+        out: Dict[str, np.ndarray] = {}
+        groups: Dict[str, List[Tuple[int, np.ndarray]]] = {}
+        for name, values in table.items():
+            match = _ROLLER_FIELD_RE.match(name)
+            if match and values.ndim == 1 and match.group(1):
+                groups.setdefault(match.group(1), []).append((int(match.group(2)), values))
+            else:
+                out[name] = values
+        for prefix, columns in groups.items():
+            columns.sort(key=lambda item: item[0])
+            out[prefix] = np.stack([c for _, c in columns], axis=1)
+        return out
+
+    def _run_records(self) -> List[Dict[str, str]]:
+        return [m for name, m in self.metadata if name == RUN_METADATA_NAME]
+
+    @property
+    def parameters(self) -> Dict:
+        """Return the run's parameter set (SI) from the latest run metadata record."""
+        records = self._run_records()
+        return json.loads(records[-1].get('parameters', '{}')) if records else {}
+
+    @property
+    def package_version(self) -> str:
+        """Return the version of the package that wrote the file ('' if unknown)."""
+        records = self._run_records()
+        return records[-1].get('package_version', '') if records else ''
+
+    @property
+    def commands(self) -> List[Dict]:
+        """
+        Return the command history: dicts with topic, sim_time_ns, value.
+
+        From the final run record; for an unfinished file, rebuilt from the recorded
+        '*_cmd' topics (std_msgs/Float64).
+        """
+        records = [r for r in self._run_records() if r.get('complete') == 'true']
+        if records:
+            return json.loads(records[-1].get('command_history', '[]'))
+        history = []
+        for channel in self.channels.values():
+            if not channel.topic.endswith('_cmd') or channel.schema_name != FLOAT64_MSG:
+                continue
+            data = self._data.get(channel.channel_id)
+            for log_time, payload in zip(data.log_times if data else [],
+                                         data.payloads if data else []):
+                history.append({'topic': channel.topic, 'sim_time_ns': int(log_time),
+                                'value': struct.unpack_from('<d', payload, 4)[0]})
+        history.sort(key=lambda c: c['sim_time_ns'])
+        return history
+
+
+def open_recording(path: str) -> Recording:
+    """Open and read a recording; raises RecordingReadError (naming the file) on failure."""
+    return Recording(os.fspath(path))

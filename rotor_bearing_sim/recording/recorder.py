@@ -1,0 +1,220 @@
+"""
+The recording transport: messages from the node's loop into an MCAP file.
+
+``record()`` runs in the caller's thread and only serializes (rclpy.serialization) and queues;
+a background thread appends to the file and closes a chunk (zstd, fsync) once at least
+CHUNK_PERIOD_S of wall time has passed, so a chunk's compression never stalls the caller and a
+SIGKILL loses at most the last second. An OSError (unwritable path, full disk) stops the
+recording with a one-line error; what was written stays readable.
+"""
+
+import queue
+import threading
+import time
+from typing import Callable, Dict, List, Optional, Tuple
+
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+
+from rotor_bearing_sim.recording.schema import type_name_of
+from rotor_bearing_sim.recording.writer import (
+    offered_qos_profiles_yaml, RecordingIOError, RMW_DURATION_INFINITE, Ros2McapWriter,
+    RUN_METADATA_NAME, run_metadata_record)
+
+CHUNK_PERIOD_S = 1.0  # a chunk is closed at the latest this long (wall time) after it opened
+_STOP = object()
+_HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
+_RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown',
+                4: 'best_available'}
+_DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown',
+               4: 'best_available'}
+_LIVELINESS = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'unknown',
+               5: 'best_available'}
+
+
+def _duration_dict(duration) -> Dict[str, int]:
+    """Return an rclpy Duration as rosbag2's {sec, nsec}; unspecified (0) as infinite."""
+    ns = int(duration.nanoseconds)
+    if ns == 0:
+        return dict(RMW_DURATION_INFINITE)
+    return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+
+def qos_to_dict(qos: QoSProfile) -> Dict:
+    """Return a QoS profile as the dict rosbag2 serializes into 'offered_qos_profiles'."""
+    return {
+        'history': _HISTORY.get(int(qos.history), 'unknown'),
+        'depth': int(qos.depth),
+        'reliability': _RELIABILITY.get(int(qos.reliability), 'unknown'),
+        'durability': _DURABILITY.get(int(qos.durability), 'unknown'),
+        'deadline': _duration_dict(qos.deadline),
+        'lifespan': _duration_dict(qos.lifespan),
+        'liveliness': _LIVELINESS.get(int(qos.liveliness), 'unknown'),
+        'liveliness_lease_duration': _duration_dict(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+def qos_yaml(qos: Optional[QoSProfile]) -> str:
+    """Return the offered_qos_profiles text for one publisher's QoS."""
+    return offered_qos_profiles_yaml([qos_to_dict(qos if qos is not None else QoSProfile(
+        depth=10))])
+
+
+def _command_value(msg):
+    """Return a JSON-friendly value of a command message."""
+    data = getattr(msg, 'data', None)
+    if isinstance(data, (int, float, bool, str)):
+        return data
+    return str(msg)
+
+
+class Recorder:
+    """
+    Record ROS messages to an MCAP file from the publishing thread, losslessly.
+
+    ``topics`` maps a fully qualified topic name to (message class or 'pkg/msg/Type', QoS).
+    ``parameters_provider`` returns the run's parameters (SI) when the file's run metadata is
+    written (at start and at stop).
+    """
+
+    def __init__(self, path: str, topics: Dict[str, Tuple[object, Optional[QoSProfile]]],
+                 parameters_provider: Callable[[], Dict], version: str,
+                 on_error: Optional[Callable[[str], None]] = None,
+                 chunk_period_s: float = CHUNK_PERIOD_S, fsync: bool = True):
+        self.path = path
+        self._topics = dict(topics)
+        self._parameters_provider = parameters_provider
+        self._version = version
+        self._on_error = on_error
+        self._chunk_period_s = float(chunk_period_s)
+        self._writer = Ros2McapWriter(path, library='rotor_bearing_sim/%s' % version,
+                                      fsync=fsync)
+        self._channel_ids: Dict[str, int] = {}
+        self._queue: 'queue.SimpleQueue' = queue.SimpleQueue()
+        self._thread: Optional[threading.Thread] = None
+        self._lock = threading.Lock()
+        self.commands: List[Dict] = []
+        self.error: Optional[str] = None
+        self.messages_queued = 0
+        self.messages_written = 0
+        self.running = False
+        self._stopped = False
+
+    def start(self) -> None:
+        """
+        Open the file, register every channel, start the writer thread.
+
+        Raises RecordingIOError (one line, naming the path) when the file cannot be created.
+        """
+        self._writer.create()
+        for topic, (msg_type, qos) in self._topics.items():
+            self._register(topic, msg_type, qos)
+        self._writer.add_metadata(RUN_METADATA_NAME, self._run_metadata(complete=False))
+        self.running = True
+        self._thread = threading.Thread(target=self._run, name='mcap_recorder', daemon=True)
+        self._thread.start()
+
+    def _register(self, topic: str, msg_type, qos) -> int:
+        type_name = msg_type if isinstance(msg_type, str) else type_name_of(msg_type)
+        channel_id = self._writer.add_channel(topic, type_name, qos_yaml(qos))
+        self._channel_ids[topic] = channel_id
+        return channel_id
+
+    def _run_metadata(self, complete: bool) -> Dict[str, str]:
+        try:
+            parameters = dict(self._parameters_provider() or {})
+        except Exception as error:  # a provider bug must not stop the recording
+            parameters = {'error': 'parameters unavailable: %s' % error}
+        with self._lock:
+            commands = list(self.commands)
+        return run_metadata_record(parameters, self._version, commands, complete,
+                                   started_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ',
+                                                             time.gmtime()))
+
+    def record(self, topic: str, msg, sim_time_ns: int) -> None:
+        """Serialize a message and queue it (cheap; called from the simulation loop)."""
+        if not self.running:
+            return
+        self._queue.put((topic, serialize_message(msg), int(sim_time_ns), msg))
+        self.messages_queued += 1
+
+    def record_serialized(self, topic: str, data: bytes, sim_time_ns: int) -> None:
+        """Queue an already serialized (CDR) message of a registered topic."""
+        if not self.running:
+            return
+        self._queue.put((topic, data, int(sim_time_ns), None))
+        self.messages_queued += 1
+
+    def record_command(self, topic: str, msg, sim_time_ns: int) -> None:
+        """Record a command when it takes effect: as a message and in the command history."""
+        if not self.running:
+            return
+        with self._lock:
+            self.commands.append({'topic': topic, 'sim_time_ns': int(sim_time_ns),
+                                  'value': _command_value(msg)})
+        self.record(topic, msg, sim_time_ns)
+
+    def _fail(self, error: BaseException) -> None:
+        self.error = str(error).splitlines()[0] if str(error) else repr(error)
+        self.running = False
+        self._writer.abort()
+        if self._on_error is not None:
+            self._on_error(self.error)
+
+    def _run(self) -> None:
+        """Writer thread: append queued messages, close a chunk at least every period."""
+        deadline = time.monotonic() + self._chunk_period_s
+        while True:
+            timeout = max(0.0, deadline - time.monotonic())
+            try:
+                item = self._queue.get(timeout=timeout)
+            except queue.Empty:
+                item = None
+            if item is _STOP:
+                return
+            if self.error is not None:
+                continue  # drain after a failure
+            try:
+                if item is not None:
+                    topic, data, t_ns, msg = item
+                    channel_id = self._channel_ids.get(topic)
+                    if channel_id is None:
+                        channel_id = self._register(topic, msg, None)
+                    self._writer.add_message(channel_id, data, t_ns)
+                    self.messages_written += 1
+                if time.monotonic() >= deadline:
+                    self._writer.close_chunk()
+                    deadline = time.monotonic() + self._chunk_period_s
+            except (RecordingIOError, OSError) as error:
+                self._fail(error)
+            except Exception as error:  # e.g. an unknown message type: stop, say why
+                self._fail(RuntimeError("recording '%s' stopped: %s" % (self.path, error)))
+
+    @property
+    def bytes_written(self) -> int:
+        """Return the size of the file so far in bytes."""
+        return self._writer.bytes_written
+
+    @property
+    def chunks_written(self) -> int:
+        """Return the number of chunks closed so far."""
+        return self._writer.chunk_count
+
+    def stop(self) -> None:
+        """Write everything queued, the metadata and the summary, close the file (idempotent)."""
+        if self._stopped:
+            return
+        self._stopped = True
+        was_running = self.running
+        self.running = False
+        if self._thread is not None:
+            self._queue.put(_STOP)
+            self._thread.join()
+        if self.error is not None or not was_running and self._thread is None:
+            self._writer.abort()
+            return
+        try:
+            self._writer.finish(self._run_metadata(complete=True))
+        except (RecordingIOError, OSError) as error:
+            self._fail(error)
