@@ -25,6 +25,9 @@ setup(
     entry_points={
         'console_scripts': [
             'bearing_sim = rotor_bearing_sim.cli:main',
+            'bearing_node = rotor_bearing_sim.node.bearing_node:main',
+            'speed_ramp = rotor_bearing_sim.node.speed_ramp:main',
+            'mcap_replay = rotor_bearing_sim.recording.replay:main',
         ],
     },
 )

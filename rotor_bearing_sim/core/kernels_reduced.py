@@ -1,0 +1,214 @@
+"""Jitted kernel of the reduced 2-DOF model: massless rollers, inner and outer contacts in series.
+
+Q_j = K_s [x cos theta_j + y sin theta_j - gamma0 + w_j]_+**1.08, K_s = K / 2**1.08
+(MODEL_NOTES). Same Newmark-beta / Newton-Raphson scheme as the full model, on a 2 x 2 tangent.
+"""
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+from .kinematics import (advance_angles, hertz, roller_directions, roller_offsets,
+                         unbalance_force)
+from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES,
+                     C_LIMIT, C_MASS, C_OUTER_REACH, C_WAVE_LOBES, K_NEWTON_MAX,
+                     K_NEWTON_TOTAL, K_NONCONVERGED, NEWTON_MAXITER, NEWTON_TOL_M, O_AX, O_AY,
+                     O_VX, O_VY, O_X, O_Y, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME,
+                     STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
+
+
+@kernel
+def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tangent,
+                           anchors):
+    """Evaluate the series contact forces at rotor position (x, y), m.
+
+    q_j : (Nb,) out: contact force of each roller, N. overlap : (Nb,) out: overlap of the
+    series contact, m (<= 0 when unloaded). tangent : (3,) out: d force / d (x, y) as
+    [Kxx, Kxy, Kyy], N/m. anchors : (2, Nb) scratch of hertz(). Returns (fx, fy, contacts):
+    the restoring force on the rotor, N, and the number of loaded rollers.
+    """
+    k = consts[C_K_SERIES]
+    gap = consts[C_CLEARANCE]
+    fx = 0.0
+    fy = 0.0
+    kxx = 0.0
+    kxy = 0.0
+    kyy = 0.0
+    contacts = 0
+    for j in range(cos_t.shape[0]):
+        c = cos_t[j]
+        s = sin_t[j]
+        delta = x * c + y * s - gap + wave[j]
+        overlap[j] = delta
+        qj, kj = hertz(k, delta, anchors, j)
+        q_j[j] = qj
+        if qj > 0.0:
+            contacts += 1
+            fx += qj * c
+            fy += qj * s
+            kxx += kj * c * c
+            kxy += kj * c * s
+            kyy += kj * s * s
+    tangent[0] = kxx
+    tangent[1] = kxy
+    tangent[2] = kyy
+    return fx, fy, contacts
+
+
+@kernel
+def _race_geometry(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave, wave_out):
+    """Fill roller directions, the waviness of the series contact and of the outer race, m."""
+    roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave, wave_out)
+    for j in range(cos_t.shape[0]):
+        wave[j] += wave_out[j]
+
+
+@kernel
+def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
+    """Set the accelerations in state from the equations of motion at the current state."""
+    # omega_shaft is unused: massless rollers have no centrifugal term.
+    offsets = roller_offsets(n_rollers, consts[C_WAVE_LOBES])
+    cos_t = np.empty(n_rollers)
+    sin_t = np.empty(n_rollers)
+    wave = np.empty(n_rollers)
+    wave_out = np.empty(n_rollers)
+    _race_geometry(state[S_CAGE_ANGLE], state[S_SHAFT_ANGLE], offsets, consts,
+                   cos_t, sin_t, wave, wave_out)
+    q_j = np.empty(n_rollers)
+    overlap = np.empty(n_rollers)
+    tangent = np.empty(3)
+    anchors = np.zeros((2, n_rollers))
+    fx, fy, _ = contact_forces_reduced(state[S_DOF], state[S_DOF + 1], cos_t, sin_t, wave,
+                                       consts, q_j, overlap, tangent, anchors)
+    mass = consts[C_MASS]
+    ext_x, ext_y = unbalance_force(state[S_SHAFT_ANGLE], consts)
+    ext_y -= mass * consts[C_GRAVITY] + load
+    state[S_DOF + 4] = (ext_x - consts[C_DAMPING] * state[S_DOF + 2] - fx) / mass
+    state[S_DOF + 5] = (ext_y - consts[C_DAMPING] * state[S_DOF + 3] - fy) / mass
+
+
+@kernel
+def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
+                    out_t, out_rotor, out_rho, out_q_in, out_q_out, out_angles, out_contacts,
+                    counters):
+    """Advance the reduced model by n_steps Newmark steps, writing every decimate-th output.
+
+    Arguments as for kernels_full.advance_full, with state (3 + 6,) [t, phi_shaft, phi_cage,
+    x, y, vx, vy, ax, ay] and Nb taken from out_rho. Rollers are massless: their radial
+    position is reported where the series contact puts them (half the overlap into the outer
+    race), or on the outer race when unloaded; q_in = q_out = Q_j.
+    """
+    nb = out_rho.shape[1]
+    dt = consts[C_DT]
+    mass = consts[C_MASS]
+    c = consts[C_DAMPING]
+    g = consts[C_GRAVITY]
+    limit = consts[C_LIMIT]
+    reach = consts[C_OUTER_REACH]
+    a0 = 4.0 / (dt * dt)
+    a1 = 2.0 / dt
+    kinertia = a0 * mass + a1 * c
+    offsets = roller_offsets(nb, consts[C_WAVE_LOBES])
+    cos_t = np.empty(nb)
+    sin_t = np.empty(nb)
+    wave = np.empty(nb)
+    wave_out = np.empty(nb)
+    q_j = np.empty(nb)
+    overlap = np.empty(nb)
+    tangent = np.empty(3)
+    anchors = np.zeros((2, nb))
+    x = state[S_DOF]
+    y = state[S_DOF + 1]
+    vx = state[S_DOF + 2]
+    vy = state[S_DOF + 3]
+    ax = state[S_DOF + 4]
+    ay = state[S_DOF + 5]
+    t0 = state[S_TIME]
+    phi_s = state[S_SHAFT_ANGLE]
+    phi_c = state[S_CAGE_ANGLE]
+    per_step_speed = omega_shaft.shape[0] > 1
+    per_step_load = load.shape[0] > 1
+    i_out = 0
+    for step in range(n_steps):
+        om = omega_shaft[step] if per_step_speed else omega_shaft[0]
+        w = load[step] if per_step_load else load[0]
+        phi_s, phi_c = advance_angles(phi_s, phi_c, om, consts)
+        _race_geometry(phi_c, phi_s, offsets, consts, cos_t, sin_t, wave, wave_out)
+        ext_x, ext_y = unbalance_force(phi_s, consts)
+        ext_y -= mass * g + w
+        xn = x + dt * vx + 0.5 * dt * dt * ax
+        yn = y + dt * vy + 0.5 * dt * dt * ay
+        converged = False
+        iterations = 0
+        contacts = 0
+        while iterations < NEWTON_MAXITER:
+            iterations += 1
+            fx, fy, contacts = contact_forces_reduced(xn, yn, cos_t, sin_t, wave, consts,
+                                                      q_j, overlap, tangent, anchors)
+            rx = (mass * (a0 * (xn - x - dt * vx) - ax) + c * (a1 * (xn - x) - vx)
+                  + fx - ext_x)
+            ry = (mass * (a0 * (yn - y - dt * vy) - ay) + c * (a1 * (yn - y) - vy)
+                  + fy - ext_y)
+            kxx = kinertia + tangent[0]
+            kxy = tangent[1]
+            kyy = kinertia + tangent[2]
+            det = kxx * kyy - kxy * kxy
+            dx = (-rx * kyy + kxy * ry) / det
+            dy = (-kxx * ry + kxy * rx) / det
+            xn += dx
+            yn += dy
+            if max(abs(dx), abs(dy)) < NEWTON_TOL_M:
+                converged = True
+                break
+        counters[K_NEWTON_TOTAL] += iterations
+        if iterations > counters[K_NEWTON_MAX]:
+            counters[K_NEWTON_MAX] = iterations
+        if not converged:
+            counters[K_NONCONVERGED] += 1
+        ax_new = a0 * (xn - x - dt * vx) - ax
+        ay_new = a0 * (yn - y - dt * vy) - ay
+        vx += 0.5 * dt * (ax + ax_new)
+        vy += 0.5 * dt * (ay + ay_new)
+        ax = ax_new
+        ay = ay_new
+        x = xn
+        y = yn
+        state[S_TIME] = t0 + (step + 1) * dt
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx)
+                and math.isfinite(vy)):
+            _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)
+            return STATUS_NONFINITE, step + 1
+        if abs(x) > limit or abs(y) > limit:
+            _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)
+            return STATUS_OUT_OF_BEARING, step + 1
+        if (step + 1) % decimate == 0:
+            out_t[i_out] = t0 + (step + 1) * dt
+            out_rotor[i_out, O_X] = x
+            out_rotor[i_out, O_Y] = y
+            out_rotor[i_out, O_VX] = vx
+            out_rotor[i_out, O_VY] = vy
+            out_rotor[i_out, O_AX] = ax
+            out_rotor[i_out, O_AY] = ay
+            for j in range(nb):
+                out_q_in[i_out, j] = q_j[j]
+                out_q_out[i_out, j] = q_j[j]
+                out_rho[i_out, j] = reach - wave_out[j] + 0.5 * max(overlap[j], 0.0)
+            out_angles[i_out, 0] = phi_s
+            out_angles[i_out, 1] = phi_c
+            out_contacts[i_out] = contacts
+            i_out += 1
+    _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)
+    return STATUS_OK, n_steps
+
+
+@kernel
+def _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c):
+    state[S_SHAFT_ANGLE] = phi_s
+    state[S_CAGE_ANGLE] = phi_c
+    state[S_DOF] = x
+    state[S_DOF + 1] = y
+    state[S_DOF + 2] = vx
+    state[S_DOF + 3] = vy
+    state[S_DOF + 4] = ax
+    state[S_DOF + 5] = ay

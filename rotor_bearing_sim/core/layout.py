@@ -1,0 +1,56 @@
+"""Index constants shared by the kernels and their Python wrapper.
+
+The kernels take plain arrays only: the model constants packed in one float64 vector, the
+state in another. These names say where each value lives.
+"""
+
+# Packed model constants (float64 vector of length N_CONSTS).
+C_MASS = 0            # rotor + inner race mass, kg
+C_ROLLER_MASS = 1     # kg
+C_DAMPING = 2         # rotor damping, N s/m
+C_ROLLER_DAMPING = 3  # N s/m
+C_K = 4               # one contact, N/m**1.08
+C_K_SERIES = 5        # inner and outer contact in series, N/m**1.08
+C_PITCH_RADIUS = 6    # R_p = r + rho_r, where the inner contact closes, m
+C_OUTER_REACH = 7     # R - rho_r = R_p + gamma0, where the outer contact closes, m
+C_CLEARANCE = 8       # gamma0, m
+C_WAVE_OFFSET = 9     # Pi_0, m
+C_WAVE_AMPLITUDE = 10  # Pi_p, m
+C_WAVE_LOBES = 11     # N_w
+C_WAVY_RACE = 12      # WAVY_NONE, WAVY_OUTER or WAVY_INNER
+C_GRAVITY = 13        # m/s**2
+C_UNBALANCE = 14      # unbalance force, N
+C_DT = 15             # s
+C_CAGE_RATIO = 16     # omega_cage / omega_shaft
+C_LIMIT = 17          # |x|, |y| beyond this is divergence, m
+N_CONSTS = 18
+
+WAVY_NONE = 0.0
+WAVY_OUTER = 1.0
+WAVY_INNER = 2.0
+
+# State vector: [t, phi_shaft, phi_cage, q(n_dof), v(n_dof), a(n_dof)].
+S_TIME = 0
+S_SHAFT_ANGLE = 1
+S_CAGE_ANGLE = 2
+S_DOF = 3
+
+# Counters (int64 vector): Newton iterations in all, the most in one step, steps that hit
+# the iteration limit.
+K_NEWTON_TOTAL = 0
+K_NEWTON_MAX = 1
+K_NONCONVERGED = 2
+N_COUNTERS = 3
+
+# Columns of the rotor output table (n_out, N_ROTOR_COLUMNS).
+O_X, O_Y, O_VX, O_VY, O_AX, O_AY = range(6)
+N_ROTOR_COLUMNS = 6
+
+# Kernel status codes.
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_OUT_OF_BEARING = 2
+
+# Newton-Raphson on each Newmark step.
+NEWTON_TOL_M = 1e-14     # increment in any coordinate, m (1e-8 of a 1 um clearance)
+NEWTON_MAXITER = 25

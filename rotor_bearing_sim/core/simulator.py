@@ -1,0 +1,257 @@
+"""The simulator: state, status and counters of one bearing, over the jitted kernels."""
+
+from dataclasses import dataclass, fields
+import math
+import time
+
+import numpy as np
+
+from . import layout as L
+from .errors import DivergenceError, ParameterError
+from .geometry import cage_speed_ratio, rpm_to_rad_s
+from .kernels_full import advance_full, initial_accelerations_full
+from .kernels_reduced import advance_reduced, initial_accelerations_reduced
+from .params import BearingParams, MODELS
+
+_KERNELS = {
+    'full': (advance_full, initial_accelerations_full),
+    'reduced': (advance_reduced, initial_accelerations_reduced),
+}
+_WAVY_CODES = {'none': L.WAVY_NONE, 'outer': L.WAVY_OUTER, 'inner': L.WAVY_INNER}
+# A rotor or roller further than this from its nominal place has left the bearing.
+DIVERGENCE_LIMIT_FRACTION_OF_ROLLER_RADIUS = 0.5
+_STATUS_TEXT = {
+    L.STATUS_NONFINITE: 'the state became non-finite (NaN or infinity)',
+    L.STATUS_OUT_OF_BEARING: 'a body moved more than half a roller radius from its place',
+}
+
+
+@dataclass
+class SimOutput:
+    """Outputs at the end of every decimated step, SI: arrays of n samples."""
+
+    t: np.ndarray            # s
+    x: np.ndarray            # m, rotor/inner-race centre, horizontal
+    y: np.ndarray            # m, vertical, up
+    vx: np.ndarray           # m/s
+    vy: np.ndarray           # m/s
+    ax: np.ndarray           # m/s**2
+    ay: np.ndarray           # m/s**2
+    rho: np.ndarray          # (n, Nb) roller centre radial positions, m
+    q_in: np.ndarray         # (n, Nb) inner-race contact forces, N
+    q_out: np.ndarray        # (n, Nb) outer-race contact forces, N
+    theta_shaft: np.ndarray  # rad, wrapped to [0, 2 pi)
+    theta_cage: np.ndarray   # rad, wrapped to [0, 2 pi)
+    n_contacts: np.ndarray   # rollers touching the inner race
+
+    def __len__(self) -> int:
+        return self.t.shape[0]
+
+    @classmethod
+    def concatenate(cls, parts: list) -> 'SimOutput':
+        """Join outputs of consecutive advance() calls."""
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                      for f in fields(cls)})
+
+    def as_arrays(self) -> dict:
+        """Return the outputs as a dict of arrays."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def pack_constants(params: BearingParams) -> np.ndarray:
+    """Pack the model constants the kernels need into one float64 vector (see layout)."""
+    c = np.zeros(L.N_CONSTS)
+    c[L.C_MASS] = params.rotor_total_mass_kg
+    c[L.C_ROLLER_MASS] = params.roller_mass_kg
+    c[L.C_DAMPING] = params.damping_n_s_per_m
+    c[L.C_ROLLER_DAMPING] = params.roller_damping_n_s_per_m
+    c[L.C_K] = params.contact_stiffness
+    c[L.C_K_SERIES] = params.series_contact_stiffness
+    c[L.C_PITCH_RADIUS] = params.pitch_radius_m
+    c[L.C_OUTER_REACH] = params.outer_raceway_radius_m - params.roller_radius_m
+    c[L.C_CLEARANCE] = params.clearance_m
+    c[L.C_WAVE_OFFSET] = params.waviness_offset_m
+    c[L.C_WAVE_AMPLITUDE] = params.waviness_amplitude_m
+    c[L.C_WAVE_LOBES] = params.waviness_lobes
+    c[L.C_WAVY_RACE] = _WAVY_CODES[params.wavy_race]
+    c[L.C_GRAVITY] = params.gravity_m_per_s2
+    c[L.C_UNBALANCE] = params.unbalance_force_n
+    c[L.C_DT] = params.dt_s
+    c[L.C_CAGE_RATIO] = cage_speed_ratio(params)
+    c[L.C_LIMIT] = DIVERGENCE_LIMIT_FRACTION_OF_ROLLER_RADIUS * params.roller_radius_m
+    return c
+
+
+def n_dof(params: BearingParams, model: str) -> int:
+    """Return the number of degrees of freedom of a model: Nb + 2 (full) or 2 (reduced)."""
+    return params.n_rollers + 2 if model == 'full' else 2
+
+
+class BearingSimulator:
+    """One bearing: advances the model, keeps its state, status and Newton counters.
+
+    Like scipy's solvers, non-convergence of Newton is counted, not raised; a non-finite or
+    runaway state sets status 'failed' and raises DivergenceError.
+    """
+
+    def __init__(self, params: BearingParams, model: str = None):
+        model = params.model if model is None else model
+        if model not in MODELS:
+            raise ParameterError('model', model, f'must be one of {MODELS}')
+        self.model = model
+        self._advance_kernel, self._initial_kernel = _KERNELS[model]
+        self._params = params
+        self._consts = pack_constants(params)
+        self._counters = np.zeros(L.N_COUNTERS, dtype=np.int64)
+        self.reset()
+
+    @property
+    def params(self) -> BearingParams:
+        """The parameters in force."""
+        return self._params
+
+    def set_params(self, params: BearingParams) -> None:
+        """Change parameters while running (clearance, waviness, damping...); state is kept."""
+        if params.n_rollers != self._params.n_rollers:
+            raise ParameterError('n_rollers', params.n_rollers,
+                                 f'cannot change while running (is {self._params.n_rollers})')
+        self._params = params
+        self._consts = pack_constants(params)
+
+    def initial_state(self) -> np.ndarray:
+        """Return the initial state of Section 3.1: x0, y0 offset, at rest, rollers at R_p."""
+        p = self._params
+        n = n_dof(p, self.model)
+        state = np.zeros(L.S_DOF + 3 * n)
+        state[L.S_DOF] = p.initial_x_m
+        state[L.S_DOF + 1] = p.initial_y_m
+        state[L.S_DOF + 2:L.S_DOF + n] = p.pitch_radius_m
+        self._initial_kernel(state, self._consts, p.n_rollers, rpm_to_rad_s(p.speed_rpm),
+                             p.load_n)
+        return state
+
+    def reset(self) -> None:
+        """Restore the initial state and clear status and counters."""
+        self._state = self.initial_state()
+        self._counters[:] = 0
+        self.steps = 0
+        self.status = 'running'
+        self.message = ''
+
+    @property
+    def state(self) -> np.ndarray:
+        """Copy of the state [t, phi_shaft, phi_cage, q, v, a] (SI)."""
+        return self._state.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state taken from `state` (same model and Nb)."""
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != self._state.shape or not np.all(np.isfinite(state)):
+            raise ParameterError('state', f'array of shape {state.shape}',
+                                 f'must be finite with shape {self._state.shape}')
+        self._state = state.copy()
+        self.status = 'running'
+        self.message = ''
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time, s."""
+        return float(self._state[L.S_TIME])
+
+    @property
+    def newton_iterations_total(self) -> int:
+        """Newton iterations since the last reset."""
+        return int(self._counters[L.K_NEWTON_TOTAL])
+
+    @property
+    def newton_iterations_max(self) -> int:
+        """The most Newton iterations any one step needed."""
+        return int(self._counters[L.K_NEWTON_MAX])
+
+    @property
+    def nonconverged_steps(self) -> int:
+        """Steps whose Newton iteration hit the limit without converging."""
+        return int(self._counters[L.K_NONCONVERGED])
+
+    def advance(self, n_steps: int, speed_rpm, load_n=None, decimate: int = 1) -> SimOutput:
+        """Advance n_steps steps of dt_s; return the outputs of every decimate-th step.
+
+        speed_rpm (rev/min) and load_n (N, default params.load_n): a scalar for the whole
+        chunk or an array of n_steps values, one per step.
+        """
+        if self.status == 'failed':
+            raise DivergenceError(self.message, self.t_s)
+        n_steps = _check_count('n_steps', n_steps, 0)
+        decimate = _check_count('decimate', decimate, 1)
+        if n_steps % decimate:
+            raise ParameterError('n_steps', n_steps, f'must be a multiple of decimate = '
+                                 f'{decimate}')
+        omega = _per_step('speed_rpm', speed_rpm, n_steps) * (2.0 * math.pi / 60.0)
+        load = _per_step('load_n', self._params.load_n if load_n is None else load_n, n_steps)
+        n_out = n_steps // decimate
+        nb = self._params.n_rollers
+        out = _allocate(n_out, nb)
+        status, done = self._advance_kernel(
+            self._state, self._consts, omega, load, n_steps, decimate,
+            out.t, out.rotor, out.rho, out.q_in, out.q_out, out.angles, out.n_contacts,
+            self._counters)
+        self.steps += done
+        result = out.to_output(done // decimate)
+        if status != L.STATUS_OK:
+            self.status = 'failed'
+            self.message = _STATUS_TEXT[status]
+            raise DivergenceError(self.message, self.t_s, partial=result)
+        return result
+
+    def warm_up(self) -> float:
+        """Compile (or load from cache) the kernels with a short run; return the seconds taken."""
+        start = time.perf_counter()
+        saved = (self._state.copy(), self._counters.copy(), self.steps)
+        self.advance(2, self._params.speed_rpm)
+        self.advance(2, np.full(2, self._params.speed_rpm), np.full(2, self._params.load_n))
+        self._state, self._counters[:], self.steps = saved
+        return time.perf_counter() - start
+
+
+def _check_count(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ParameterError(name, value, f'must be an integer >= {minimum}')
+    return int(value)
+
+
+def _per_step(name: str, value, n_steps: int) -> np.ndarray:
+    """Validate a speed or load given as a scalar or one value per step."""
+    arr = np.ascontiguousarray(np.atleast_1d(np.asarray(value, dtype=np.float64)))
+    if arr.ndim != 1 or arr.shape[0] not in (1, n_steps):
+        raise ParameterError(name, f'array of shape {arr.shape}',
+                             f'must be a scalar or hold n_steps = {n_steps} values')
+    bad = ~np.isfinite(arr) | (arr < 0.0)
+    if bad.any():
+        raise ParameterError(name, float(arr[bad][0]), 'must be finite and >= 0')
+    return arr
+
+
+@dataclass
+class _OutputBuffers:
+    t: np.ndarray
+    rotor: np.ndarray
+    rho: np.ndarray
+    q_in: np.ndarray
+    q_out: np.ndarray
+    angles: np.ndarray
+    n_contacts: np.ndarray
+
+    def to_output(self, n: int) -> SimOutput:
+        r = self.rotor[:n]
+        return SimOutput(t=self.t[:n], x=r[:, L.O_X], y=r[:, L.O_Y], vx=r[:, L.O_VX],
+                         vy=r[:, L.O_VY], ax=r[:, L.O_AX], ay=r[:, L.O_AY], rho=self.rho[:n],
+                         q_in=self.q_in[:n], q_out=self.q_out[:n],
+                         theta_shaft=self.angles[:n, 0], theta_cage=self.angles[:n, 1],
+                         n_contacts=self.n_contacts[:n])
+
+
+def _allocate(n_out: int, nb: int) -> _OutputBuffers:
+    return _OutputBuffers(t=np.empty(n_out), rotor=np.empty((n_out, L.N_ROTOR_COLUMNS)),
+                          rho=np.empty((n_out, nb)), q_in=np.empty((n_out, nb)),
+                          q_out=np.empty((n_out, nb)), angles=np.empty((n_out, 2)),
+                          n_contacts=np.empty(n_out, dtype=np.int64))
