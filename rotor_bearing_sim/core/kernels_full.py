@@ -1,4 +1,5 @@
-"""Jitted kernel of the full (Nb + 2)-DOF model: rotor x, y and each roller's radial position.
+"""
+Jitted kernel of the full (Nb + 2)-DOF model: rotor x, y and each roller's radial position.
 
 Newmark-beta average acceleration (beta = 1/4, gamma = 1/2) with Newton-Raphson on the
 analytic tangent. Each roller couples only to x, y and itself, so the tangent is arrow
@@ -23,11 +24,11 @@ from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_M
 @kernel
 def contact_forces_full(q, cos_t, sin_t, wave_in, wave_out, consts, omega_cage,
                         force, q_in, q_out, tangent, anchors):
-    """Evaluate the internal forces of the full model and their tangent at positions q.
+    """
+    Evaluate the internal forces of the full model and their tangent at positions q.
 
-    Parameters
-    ----------
-    q : (Nb + 2,) positions x, y, rho_1..rho_Nb, m.
+    Arrays: q (Nb + 2,) positions x, y, rho_1..rho_Nb, m; cos_t, sin_t, wave_in, wave_out
+    (Nb,) from roller_directions; omega_cage, rad/s.
     force : (Nb + 2,) out: internal force of each equation (contacts, centrifugal and roller
         weight), N, with the sign of a restoring force (M q'' + C q' + force = external).
     q_in, q_out : (Nb,) out: inner and outer contact force of each roller, N.
@@ -121,11 +122,10 @@ def initial_accelerations_full(state, consts, n_rollers, omega_shaft, load):
 def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
                  out_t, out_rotor, out_rho, out_q_in, out_q_out, out_angles, out_contacts,
                  counters):
-    """Advance the full model by n_steps Newmark steps, writing every decimate-th output.
+    """
+    Advance the full model by n_steps Newmark steps, writing every decimate-th output.
 
-    Parameters
-    ----------
-    state : (3 + 3 n,) [t, phi_shaft, phi_cage, q, v, a] with n = Nb + 2, SI; updated in place.
+    Arrays (SI): state (3 + 3 n,) [t, phi_shaft, phi_cage, q, v, a] with n = Nb + 2, SI; updated in place.
     consts : packed model constants (see layout).
     omega_shaft, load : (1,) or (n_steps,) shaft speed (rad/s) and radial load (N) of each
         step; a length-1 array holds for the whole call.

@@ -1,4 +1,5 @@
-"""Jitted kernel of the reduced 2-DOF model: massless rollers, inner and outer contacts in series.
+"""
+Jitted kernel of the reduced 2-DOF model: massless rollers, inner and outer contacts in series.
 
 Q_j = K_s [x cos theta_j + y sin theta_j - gamma0 + w_j]_+**1.08, K_s = K / 2**1.08
 (MODEL_NOTES). Same Newmark-beta / Newton-Raphson scheme as the full model, on a 2 x 2 tangent.
@@ -21,7 +22,8 @@ from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES,
 @kernel
 def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tangent,
                            anchors):
-    """Evaluate the series contact forces at rotor position (x, y), m.
+    """
+    Evaluate the series contact forces at rotor position (x, y), m.
 
     q_j : (Nb,) out: contact force of each roller, N. overlap : (Nb,) out: overlap of the
     series contact, m (<= 0 when unloaded). tangent : (3,) out: d force / d (x, y) as
@@ -92,7 +94,8 @@ def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
 def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
                     out_t, out_rotor, out_rho, out_q_in, out_q_out, out_angles, out_contacts,
                     counters):
-    """Advance the reduced model by n_steps Newmark steps, writing every decimate-th output.
+    """
+    Advance the reduced model by n_steps Newmark steps, writing every decimate-th output.
 
     Arguments as for kernels_full.advance_full, with state (3 + 6,) [t, phi_shaft, phi_cage,
     x, y, vx, vy, ax, ay] and Nb taken from out_rho. Rollers are massless: their radial

@@ -27,7 +27,8 @@ def roller_offsets(n_rollers, n_lobes):
 
 @kernel
 def advance_angles(phi_shaft, phi_cage, omega_shaft, consts):
-    """Integrate shaft and cage angles over one step of constant speed, wrapped to [0, 2 pi).
+    """
+    Integrate shaft and cage angles over one step of constant speed, wrapped to [0, 2 pi).
 
     Speeds are >= 0 and one step turns far less than a revolution, so one subtraction wraps.
     """
@@ -65,7 +66,8 @@ def complex_power(c, s, n):
 
 @kernel
 def roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave_in, wave_out):
-    """Fill roller direction cosines and race waviness (m) at the current angles.
+    """
+    Fill roller direction cosines and race waviness (m) at the current angles.
 
     theta_j = phi_cage + 2 pi j / Nb; the outer race waviness is taken at theta_j, the inner
     race's (it turns with the shaft) at theta_j - phi_shaft. Rotations of precomputed offsets
@@ -109,7 +111,8 @@ B10 = -0.006346990796254943
 
 @kernel(inline='always')
 def hertz(k, overlap, anchors, i):
-    """Return the contact force K [overlap]_+**1.08 (N) and its derivative dQ/doverlap (N/m).
+    """
+    Return the contact force K [overlap]_+**1.08 (N) and its derivative dQ/doverlap (N/m).
 
     anchors : (2, n) scratch of the last overlap (m) whose 0.08 power was computed exactly for
     contact i, and that power; updated when the series range is left.

@@ -1,4 +1,5 @@
-"""Index constants shared by the kernels and their Python wrapper.
+"""
+Index constants shared by the kernels and their Python wrapper.
 
 The kernels take plain arrays only: the model constants packed in one float64 vector, the
 state in another. These names say where each value lives.

@@ -88,7 +88,8 @@ def n_dof(params: BearingParams, model: str) -> int:
 
 
 class BearingSimulator:
-    """One bearing: advances the model, keeps its state, status and Newton counters.
+    """
+    One bearing: advances the model, keeps its state, status and Newton counters.
 
     Like scipy's solvers, non-convergence of Newton is counted, not raised; a non-finite or
     runaway state sets status 'failed' and raises DivergenceError.
@@ -107,7 +108,7 @@ class BearingSimulator:
 
     @property
     def params(self) -> BearingParams:
-        """The parameters in force."""
+        """Return the parameters in force."""
         return self._params
 
     def set_params(self, params: BearingParams) -> None:
@@ -155,26 +156,27 @@ class BearingSimulator:
 
     @property
     def t_s(self) -> float:
-        """Simulated time, s."""
+        """Return the simulated time, s."""
         return float(self._state[L.S_TIME])
 
     @property
     def newton_iterations_total(self) -> int:
-        """Newton iterations since the last reset."""
+        """Return the Newton iterations since the last reset."""
         return int(self._counters[L.K_NEWTON_TOTAL])
 
     @property
     def newton_iterations_max(self) -> int:
-        """The most Newton iterations any one step needed."""
+        """Return the most Newton iterations any one step needed."""
         return int(self._counters[L.K_NEWTON_MAX])
 
     @property
     def nonconverged_steps(self) -> int:
-        """Steps whose Newton iteration hit the limit without converging."""
+        """Return how many steps hit the Newton iteration limit without converging."""
         return int(self._counters[L.K_NONCONVERGED])
 
     def advance(self, n_steps: int, speed_rpm, load_n=None, decimate: int = 1) -> SimOutput:
-        """Advance n_steps steps of dt_s; return the outputs of every decimate-th step.
+        """
+        Advance n_steps steps of dt_s; return the outputs of every decimate-th step.
 
         speed_rpm (rev/min) and load_n (N, default params.load_n): a scalar for the whole
         chunk or an array of n_steps values, one per step.
