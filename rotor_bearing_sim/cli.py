@@ -1,5 +1,30 @@
-"""Command line: bearing_sim."""
+"""Command line: `bearing_sim simulate | plot | sweep | report`."""
+
+import argparse
+import sys
+
+from .core import BearingSimError
+from .offline import cli as offline_cli
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the bearing_sim parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(prog='bearing_sim', description='Virtual rolling bearing '
+                                     '(Harsha rotor-bearing model): offline runs and analysis.')
+    subparsers = parser.add_subparsers(dest='command', required=True)
+    offline_cli.add_parsers(subparsers)
+    return parser
 
 
 def main(argv=None) -> int:
-    return 0
+    """Entry point of the bearing_sim console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (BearingSimError, OSError) as exc:
+        print(f'bearing_sim {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -79,3 +79,8 @@ def test_to_dict_round_trips():
     assert {'n_rollers', 'pitch_radius_m', 'roller_radius_m', 'clearance_m', 'load_n',
             'speed_rpm', 'dt_s', 'model'} <= set(d)
     assert BearingParams.from_dict(d) == p
+
+
+def test_builtin_defaults_are_the_config():
+    """BearingParams() is config/harsha2005.yaml, so the demo's default scenario is Table 1."""
+    assert BearingParams() == BearingParams.from_yaml(CONFIG)

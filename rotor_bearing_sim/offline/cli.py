@@ -1,0 +1,61 @@
+"""The `simulate` and `plot` subcommands of bearing_sim."""
+
+import argparse
+from pathlib import Path
+
+from .plot import plot_run
+from .run import load_run, run_simulation, save_run
+from ..core import BearingParams
+
+
+def add_parsers(subparsers) -> None:
+    """Register `simulate` and `plot` on the bearing_sim subcommand parser."""
+    sim = subparsers.add_parser('simulate', help='run the model offline and write an .npz',
+                                description='Run the bearing model offline at a constant '
+                                'speed and load and write the outputs to an .npz file.')
+    sim.add_argument('--config', type=Path, help='parameters YAML (default: built-in Table 1 '
+                     'with the Section 4 case)')
+    sim.add_argument('--speed-rpm', type=float, help='shaft speed, rev/min')
+    sim.add_argument('--duration', type=float, default=1.0, help='simulated time, s')
+    sim.add_argument('--output', type=Path, default=Path('run.npz'), help='output .npz')
+    sim.add_argument('--model', choices=('full', 'reduced'), help='model (default: config)')
+    sim.add_argument('--load', type=float, dest='load_n', help='radial load W, N')
+    sim.add_argument('--clearance', type=float, dest='clearance_m', help='gamma0, m')
+    sim.add_argument('--decimate', type=int, default=1,
+                     help='keep every n-th 1e-5 s step (default 1: all)')
+    sim.add_argument('--start-state', type=Path,
+                     help='continue from the final state of an earlier run (.npz)')
+    sim.set_defaults(func=run_simulate)
+    plot = subparsers.add_parser('plot', help='draw a run written by simulate',
+                                 description='Draw time traces, orbit and the spectrum of y '
+                                 'with the VC frequency and its harmonics marked.')
+    plot.add_argument('run', type=Path, help='.npz written by bearing_sim simulate')
+    plot.add_argument('--output', type=Path, help='PNG (default: next to the run)')
+    plot.set_defaults(func=run_plot)
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    """Run `bearing_sim simulate`."""
+    overrides = {'speed_rpm': args.speed_rpm, 'model': args.model, 'load_n': args.load_n,
+                 'clearance_m': args.clearance_m}
+    if args.config is not None:
+        params = BearingParams.from_yaml(args.config, **overrides)
+    else:
+        params = BearingParams().replace(**{k: v for k, v in overrides.items()
+                                            if v is not None})
+    start_state = load_run(args.start_state)[0]['state'] if args.start_state else None
+    output, meta, state = run_simulation(params, args.duration, args.decimate, start_state)
+    path = save_run(args.output, output, meta, state)
+    simulated, wall = meta['duration_s'], meta['wall_time_s']
+    print(f'{path}: {len(output)} samples, {simulated:g} s simulated in {wall:.2f} s '
+          f'({simulated / wall:.1f}x real time), {params.model} model at '
+          f'{params.speed_rpm:g} rev/min')
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    """Run `bearing_sim plot`."""
+    arrays, meta = load_run(args.run)
+    path = plot_run(arrays, meta, args.output or args.run.with_suffix('.png'))
+    print(path)
+    return 0
