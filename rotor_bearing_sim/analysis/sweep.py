@@ -147,7 +147,11 @@ def run_speed(params_dict: dict, speed_rpm: float, settings_dict: dict,
                                    on_reference_interval=parts.append)
             row['lyapunov_per_s'] = lya.exponent_per_s
         else:
-            parts.append(sim.advance(n_rec, speed_rpm=speed_rpm, load_n=load))
+            # Same chunks as with the twin, so both paths give bit-identical records.
+            for _ in range(n_rec // interval):
+                parts.append(sim.advance(interval, speed_rpm=speed_rpm, load_n=load))
+            if n_rec % interval:
+                parts.append(sim.advance(n_rec % interval, speed_rpm=speed_rpm, load_n=load))
     except (DivergenceError, ArithmeticError) as err:
         row.update(status='diverged', evidence=f'{type(err).__name__}: {err}'[:200],
                    nonconverged_steps=sim.nonconverged_steps, wall_s=time.perf_counter() - start)
