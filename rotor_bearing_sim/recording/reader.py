@@ -10,7 +10,6 @@ sliced at the same offset, joined per chunk and viewed as one structured array.
 
 from dataclasses import dataclass, field
 import json
-import mmap
 import os
 import re
 import struct
@@ -194,6 +193,131 @@ def _layout_of(payload) -> _PointCloudLayout:
                              total_length=info['total_length'], dtype=dtype, rows=rows)
 
 
+OP_CHUNK_END = -1  # pseudo opcode: the records of one chunk have all been yielded
+
+
+class _Scan:
+    """A linear pass over an MCAP file's records, entering chunks, stopping at damage."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self.complete = False
+        self.problem = ''
+        self.bytes_read = 0
+        self.file_size = 0
+        self.chunks = 0
+
+    def records(self):
+        """Yield (opcode, memoryview of the record body); OP_CHUNK_END after each chunk."""
+        try:
+            size = os.path.getsize(self.path)
+            stream = open(self.path, 'rb')
+        except OSError as error:
+            raise RecordingReadError(self.path, error.strerror or str(error)) from None
+        self.file_size = size
+        with stream:
+            if size < len(MAGIC):
+                raise RecordingReadError(
+                    self.path, 'file is empty or too short (%d bytes)' % size)
+            data = stream.read()
+        if data[:8] != MAGIC:
+            raise RecordingReadError(self.path, 'not an MCAP file (bad magic bytes)')
+        view = memoryview(data)
+        decompressor = zstandard.ZstdDecompressor()
+        pos = 8
+        while pos < size:
+            if pos + 9 > size:
+                self.problem = 'file ends inside a record header at byte %d' % pos
+                break
+            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+            body, end = pos + 9, pos + 9 + length
+            if end > size:
+                self.problem = 'last record (opcode 0x%02x) cut at byte %d of %d' % (
+                    opcode, size, end)
+                break
+            try:
+                if opcode == OP_CHUNK:
+                    records = _decompress_chunk(view, body, end, decompressor)
+                    inner = list(_iter_records(records))  # whole chunk checked first
+                    self.chunks += 1
+                    for item in inner:
+                        yield item
+                    yield OP_CHUNK_END, None
+                elif opcode == OP_FOOTER:
+                    self.complete = end + 8 <= size and bytes(view[end:end + 8]) == MAGIC
+                    pos = end + 8
+                    break
+                else:
+                    yield opcode, view[body:end]
+            except (ValueError, struct.error, zstandard.ZstdError) as error:
+                self.problem = 'record at byte %d is corrupt (%s)' % (pos, error)
+                break
+            pos = end
+        self.bytes_read = min(pos, size)
+        if self.problem:
+            self.complete = False
+
+    def recovery(self, messages: int) -> 'Recovery':
+        """Return the Recovery summary of the pass."""
+        return Recovery(complete=self.complete, bytes_read=self.bytes_read,
+                        file_size=self.file_size, chunks=self.chunks, messages=messages,
+                        problem=self.problem or ('' if self.complete else
+                                                 'no footer (recording not finished)'))
+
+
+def _decompress_chunk(view, body: int, end: int, decompressor):
+    """Return the decompressed records of a chunk record."""
+    _, _, uncompressed_size, _ = _CHUNK_HEAD.unpack_from(view, body)
+    compression, pos = _string(view, body + _CHUNK_HEAD.size)
+    records_length = _U64.unpack_from(view, pos)[0]
+    start = pos + 8
+    if start + records_length > end:
+        raise ValueError('chunk records overrun the chunk')
+    raw = view[start:start + records_length]
+    if compression == 'zstd':
+        records = decompressor.decompress(raw, max_output_size=uncompressed_size)
+    elif compression == '':
+        records = bytes(raw)
+    elif compression == 'lz4':
+        import lz4.frame  # only when such a file appears
+        records = lz4.frame.decompress(bytes(raw))
+    else:
+        raise ValueError('unknown chunk compression %r' % compression)
+    if len(records) != uncompressed_size:
+        raise ValueError('chunk decompressed to %d bytes, not %d' % (
+            len(records), uncompressed_size))
+    return memoryview(records)
+
+
+def _iter_records(view):
+    """Yield (opcode, body) of the records in a chunk's records section."""
+    pos, n = 0, len(view)
+    while pos < n:
+        opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+        body, end = pos + 9, pos + 9 + length
+        if end > n:
+            raise ValueError('chunk record overruns the chunk')
+        yield opcode, view[body:end]
+        pos = end
+
+
+def _parse_schema(view) -> Tuple[int, Tuple[str, str, bytes]]:
+    schema_id = _U16.unpack_from(view, 0)[0]
+    name, pos = _string(view, 2)
+    encoding, pos = _string(view, pos)
+    n = _U32.unpack_from(view, pos)[0]
+    return schema_id, (name, encoding, bytes(view[pos + 4:pos + 4 + n]))
+
+
+def _parse_channel(view, schemas) -> 'Channel':
+    channel_id, schema_id = struct.unpack_from('<HH', view, 0)
+    topic, pos = _string(view, 4)
+    encoding, pos = _string(view, pos)
+    metadata, _ = _string_map(view, pos)
+    schema_name = schemas.get(schema_id, ('', '', b''))[0]
+    return Channel(channel_id, topic, schema_name, encoding, metadata)
+
+
 class Recording:
     """A recording read into memory: channels, metadata, per-topic arrays."""
 
@@ -204,127 +328,44 @@ class Recording:
         self.schemas: Dict[int, Tuple[str, str, bytes]] = {}
         self.channels: Dict[int, Channel] = {}
         self.metadata: List[Tuple[str, Dict[str, str]]] = []
-        self.recovery = Recovery(False, 0, 0, 0, 0)
         self._data: Dict[int, _TopicData] = {}
         self._tables: Dict[str, Dict[str, np.ndarray]] = {}
-        self._read()
-
-    # -- scanning ------------------------------------------------------------------------
-    def _read(self) -> None:
-        try:
-            size = os.path.getsize(self.path)
-            stream = open(self.path, 'rb')
-        except OSError as error:
-            raise RecordingReadError(self.path, error.strerror or str(error)) from None
-        with stream:
-            if size < len(MAGIC):
-                raise RecordingReadError(self.path, 'file is empty or too short (%d bytes)'
-                                         % size)
-            buf = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
-            try:
-                self._scan(buf, size)
-            finally:
-                del buf
-
-    def _scan(self, buf, size: int) -> None:
-        if buf[:8] != MAGIC:
-            raise RecordingReadError(self.path, 'not an MCAP file (bad magic bytes)')
-        pos, chunks, complete, problem = 8, 0, False, ''
-        decompressor = zstandard.ZstdDecompressor()
-        while pos < size:
-            if pos + 9 > size:
-                problem = 'file ends inside a record header at byte %d' % pos
-                break
-            opcode, length = _RECORD_HEAD.unpack_from(buf, pos)
-            body, end = pos + 9, pos + 9 + length
-            if end > size:
-                problem = 'last record (opcode 0x%02x) cut at byte %d of %d' % (
-                    opcode, size, end)
-                break
-            try:
-                if opcode == OP_CHUNK:
-                    self._read_chunk(buf, body, end, decompressor)
-                    chunks += 1
-                elif opcode == OP_FOOTER:
-                    complete = end + 8 <= size and buf[end:end + 8] == MAGIC
-                    pos = end
-                    break
-                else:
-                    self._read_record(opcode, memoryview(buf)[body:end])
-            except (ValueError, struct.error, zstandard.ZstdError, UnicodeDecodeError) as error:
-                problem = 'record at byte %d is corrupt (%s)' % (pos, error)
-                break
-            pos = end
-        messages = sum(len(d.log_times) for d in self._data.values())
-        self.recovery = Recovery(complete=complete and not problem, bytes_read=pos,
-                                 file_size=size, chunks=chunks, messages=messages,
-                                 problem=problem)
-        if not self.channels and not complete:
-            raise RecordingReadError(self.path, 'nothing recoverable (%s)' % (
-                problem or 'no channels'))
-
-    def _read_chunk(self, buf, body: int, end: int, decompressor) -> None:
-        _, _, uncompressed_size, _ = _CHUNK_HEAD.unpack_from(buf, body)
-        compression, pos = _string(buf, body + _CHUNK_HEAD.size)
-        records_length = _U64.unpack_from(buf, pos)[0]
-        start = pos + 8
-        if start + records_length > end:
-            raise ValueError('chunk records overrun the chunk')
-        raw = memoryview(buf)[start:start + records_length]
-        if compression == 'zstd':
-            records = decompressor.decompress(raw, max_output_size=uncompressed_size)
-        elif compression == '':
-            records = bytes(raw)
-        elif compression == 'lz4':
-            import lz4.frame  # only when such a file appears
-            records = lz4.frame.decompress(bytes(raw))
-        else:
-            raise ValueError('unknown chunk compression %r' % compression)
-        if len(records) != uncompressed_size:
-            raise ValueError('chunk decompressed to %d bytes, not %d' % (
-                len(records), uncompressed_size))
-        self._read_records(memoryview(records))
-
-    def _read_records(self, view) -> None:
-        """Read the records of one chunk, PointCloud2 payloads batched per topic."""
-        pos, n = 0, len(view)
+        scan = _Scan(path)
         batches: Dict[int, List] = {}
-        while pos < n:
-            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
-            body, end = pos + 9, pos + 9 + length
-            if end > n:
-                raise ValueError('chunk record overruns the chunk')
-            if opcode == OP_MESSAGE:
-                channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, body)
-                batches.setdefault(channel_id, []).append((log_time, view[body + 22:end]))
-            else:
-                self._read_record(opcode, view[body:end])
-            pos = end
+        try:
+            for opcode, view in scan.records():
+                if opcode == OP_MESSAGE:
+                    channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, 0)
+                    batches.setdefault(channel_id, []).append((log_time, view[22:]))
+                elif opcode == OP_CHUNK_END:
+                    self._flush(batches)
+                else:
+                    self._read_record(opcode, view)
+            self._flush(batches)
+        except (ValueError, struct.error, UnicodeDecodeError) as error:
+            scan.problem = 'undecodable data after byte %d (%s)' % (scan.bytes_read, error)
+            scan.complete = False
+        messages = sum(len(d.log_times) for d in self._data.values())
+        self.recovery = scan.recovery(messages)
+        if not self.channels:
+            raise RecordingReadError(path, 'nothing recoverable (%s)' % (
+                scan.problem or 'no channels'))
+
+    def _flush(self, batches: Dict[int, List]) -> None:
         for channel_id, messages in batches.items():
             self._add_messages(channel_id, messages)
+        batches.clear()
 
     def _read_record(self, opcode: int, view) -> None:
         if opcode == OP_HEADER:
             self.profile, pos = _string(view, 0)
             self.library, _ = _string(view, pos)
         elif opcode == OP_SCHEMA:
-            schema_id = _U16.unpack_from(view, 0)[0]
-            name, pos = _string(view, 2)
-            encoding, pos = _string(view, pos)
-            n = _U32.unpack_from(view, pos)[0]
-            self.schemas[schema_id] = (name, encoding, bytes(view[pos + 4:pos + 4 + n]))
+            schema_id, schema = _parse_schema(view)
+            self.schemas[schema_id] = schema
         elif opcode == OP_CHANNEL:
-            channel_id, schema_id = struct.unpack_from('<HH', view, 0)
-            topic, pos = _string(view, 4)
-            encoding, pos = _string(view, pos)
-            metadata, _ = _string_map(view, pos)
-            if channel_id not in self.channels:
-                schema_name = self.schemas.get(schema_id, ('', '', b''))[0]
-                self.channels[channel_id] = Channel(channel_id, topic, schema_name, encoding,
-                                                    metadata)
-        elif opcode == OP_MESSAGE:
-            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, 0)
-            self._add_messages(channel_id, [(log_time, view[22:])])
+            channel = _parse_channel(view, self.schemas)
+            self.channels.setdefault(channel.channel_id, channel)
         elif opcode == OP_METADATA:
             name, pos = _string(view, 0)
             metadata, _ = _string_map(view, pos)
@@ -524,6 +565,57 @@ class Recording:
                                 'value': struct.unpack_from('<d', payload, 4)[0]})
         history.sort(key=lambda c: c['sim_time_ns'])
         return history
+
+
+class MessageStream:
+    """
+    Iterate the raw messages of any MCAP file in log-time order within each chunk.
+
+    Yields (Channel, log_time_ns, publish_time_ns, payload bytes); reads an unfinished file
+    up to its last complete chunk. ``schemas``, ``channels`` and ``recovery()`` describe what
+    was read so far.
+    """
+
+    def __init__(self, path: str, topics: Optional[List[str]] = None):
+        self.path = os.fspath(path)
+        self.topics = set(topics) if topics else None
+        self.schemas: Dict[int, Tuple[str, str, bytes]] = {}
+        self.channels: Dict[int, Channel] = {}
+        self.messages = 0
+        self._scan = _Scan(self.path)
+
+    def __iter__(self):
+        """Yield the messages."""
+        pending = []
+        for opcode, view in self._scan.records():
+            if opcode == OP_MESSAGE:
+                channel_id, _, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, 0)
+                channel = self.channels.get(channel_id)
+                if channel is None:
+                    continue  # no channel record readable for it: cannot be played
+                if self.topics is None or channel.topic in self.topics:
+                    pending.append((log_time, len(pending), channel, publish_time,
+                                    bytes(view[22:])))
+            elif opcode == OP_CHUNK_END:
+                pending.sort(key=lambda m: (m[0], m[1]))
+                for log_time, _, channel, publish_time, payload in pending:
+                    self.messages += 1
+                    yield channel, log_time, publish_time, payload
+                pending = []
+            elif opcode == OP_SCHEMA:
+                schema_id, schema = _parse_schema(view)
+                self.schemas[schema_id] = schema
+            elif opcode == OP_CHANNEL:
+                channel = _parse_channel(view, self.schemas)
+                self.channels.setdefault(channel.channel_id, channel)
+        for log_time, _, channel, publish_time, payload in sorted(
+                pending, key=lambda m: (m[0], m[1])):
+            self.messages += 1
+            yield channel, log_time, publish_time, payload
+
+    def recovery(self) -> Recovery:
+        """Return how much of the file the pass has read."""
+        return self._scan.recovery(self.messages)
 
 
 def open_recording(path: str) -> Recording:

@@ -1,0 +1,287 @@
+"""
+mcap_replay: publish the messages of a ROS 2 MCAP file at their recorded timing.
+
+Like ``ros2 bag play`` without the ros2 CLI: --rate, --loop, --start-offset, --topics, --clock
+(rosgraph_msgs/Clock from the recorded times), each topic with its recorded QoS (the channel's
+'offered_qos_profiles'). Plays any ROS 2 MCAP whose message types are installed (types not
+installed are skipped with a warning). Payloads are published as recorded (serialized CDR), so
+nothing is decoded on the way. An unfinished or damaged file plays up to its last complete
+chunk; an unreadable one is a one-line error (exit 1). SIGINT and SIGTERM stop at once (exit 0).
+"""
+
+import argparse
+import importlib
+import signal
+import sys
+import threading
+import time
+from typing import Dict, List, Optional
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+from rotor_bearing_sim.recording.reader import MessageStream, RecordingReadError
+import yaml
+
+DEFAULT_CLOCK_HZ = 40.0  # as ros2 bag play --clock
+WAIT_TIMEOUT_S = 10.0
+_INFINITE_SEC = 9223372036  # rmw's RMW_DURATION_INFINITE seconds part
+_HISTORY = {'keep_last': HistoryPolicy.KEEP_LAST, 'keep_all': HistoryPolicy.KEEP_ALL,
+            'system_default': HistoryPolicy.SYSTEM_DEFAULT}
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT,
+                'system_default': ReliabilityPolicy.SYSTEM_DEFAULT,
+                'best_available': ReliabilityPolicy.BEST_AVAILABLE}
+_DURABILITY = {'volatile': DurabilityPolicy.VOLATILE,
+               'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+               'system_default': DurabilityPolicy.SYSTEM_DEFAULT,
+               'best_available': DurabilityPolicy.BEST_AVAILABLE}
+_LIVELINESS = {'automatic': LivelinessPolicy.AUTOMATIC,
+               'manual_by_topic': LivelinessPolicy.MANUAL_BY_TOPIC,
+               'system_default': LivelinessPolicy.SYSTEM_DEFAULT,
+               'best_available': LivelinessPolicy.BEST_AVAILABLE}
+
+
+class ReplayError(Exception):
+    """Replay cannot go on (unreadable file, nothing playable)."""
+
+
+def message_class(type_name: str):
+    """Import the message class of 'pkg/msg/Type' (or 'pkg/Type')."""
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ImportError("'%s' is not a ROS message type name" % type_name)
+    module = importlib.import_module('%s.%s' % (parts[0], parts[1]))
+    return getattr(module, parts[2])
+
+
+def _enum(table, value, policy):
+    if isinstance(value, int):
+        return policy(value)
+    return table[str(value).strip().lower()]
+
+
+def _duration(value) -> Duration:
+    if not isinstance(value, dict):
+        return Duration()
+    sec, nsec = int(value.get('sec', 0)), int(value.get('nsec', 0))
+    if sec >= _INFINITE_SEC or sec < 0:
+        return Duration()  # infinite: leave unspecified, the rmw default
+    return Duration(seconds=sec, nanoseconds=nsec)
+
+
+def qos_from_metadata(text: str) -> QoSProfile:
+    """
+    Return the QoS to offer from a channel's 'offered_qos_profiles' YAML text.
+
+    As rosbag2: the first recorded profile, history set to keep_last (depth as recorded, at
+    least 1); the rclpy default (reliable, volatile, depth 10) when nothing usable is recorded.
+    """
+    profiles = yaml.safe_load(text) if text else None
+    if not isinstance(profiles, list) or not profiles or not isinstance(profiles[0], dict):
+        return QoSProfile(depth=10)
+    p = profiles[0]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(1, int(p.get('depth', 10) or 10)),
+        reliability=_enum(_RELIABILITY, p.get('reliability', 'reliable'), ReliabilityPolicy),
+        durability=_enum(_DURABILITY, p.get('durability', 'volatile'), DurabilityPolicy),
+        deadline=_duration(p.get('deadline')),
+        lifespan=_duration(p.get('lifespan')),
+        liveliness=_enum(_LIVELINESS, p.get('liveliness', 'automatic'), LivelinessPolicy),
+        liveliness_lease_duration=_duration(p.get('liveliness_lease_duration')),
+        avoid_ros_namespace_conventions=bool(p.get('avoid_ros_namespace_conventions', False)))
+
+
+class Player:
+    """Publish a recording's messages at their recorded timing."""
+
+    def __init__(self, node, path: str, rate: float = 1.0, loop: bool = False,
+                 start_offset_s: float = 0.0, topics: Optional[List[str]] = None,
+                 clock_hz: Optional[float] = None, wait_for_subscribers: bool = False,
+                 stop_event: Optional[threading.Event] = None):
+        if not rate > 0.0:
+            raise ReplayError('--rate %r must be > 0' % rate)
+        if start_offset_s < 0.0:
+            raise ReplayError('--start-offset %r must be >= 0 s' % start_offset_s)
+        if clock_hz is not None and not clock_hz > 0.0:
+            raise ReplayError('--clock %r must be > 0 Hz' % clock_hz)
+        self.node = node
+        self.path = path
+        self.rate = float(rate)
+        self.loop = loop
+        self.start_offset_ns = int(round(start_offset_s * 1e9))
+        self.topics = topics
+        self.clock_hz = clock_hz
+        self.wait_for_subscribers = wait_for_subscribers
+        self.stop_event = stop_event or threading.Event()
+        self.published = 0
+        self._publishers: Dict[int, object] = {}
+        self._skipped: Dict[str, str] = {}
+        self._clock_pub = None
+        if clock_hz is not None:
+            from rosgraph_msgs.msg import Clock
+            self._clock_type = Clock
+            self._clock_pub = node.create_publisher(Clock, '/clock', QoSProfile(depth=1))
+
+    def _publisher(self, channel):
+        pub = self._publishers.get(channel.channel_id)
+        if pub is None and channel.topic not in self._skipped:
+            if channel.message_encoding != 'cdr':
+                self._skip(channel.topic, 'message encoding %r is not cdr'
+                           % channel.message_encoding)
+                return None
+            try:
+                msg_type = message_class(channel.schema_name)
+            except (ImportError, AttributeError) as error:
+                self._skip(channel.topic, "type '%s' is not installed (%s)"
+                           % (channel.schema_name, error))
+                return None
+            try:
+                qos = qos_from_metadata(channel.metadata.get('offered_qos_profiles', ''))
+            except (ValueError, KeyError, TypeError, yaml.YAMLError) as error:
+                self.node.get_logger().warning(
+                    "topic '%s': unreadable offered_qos_profiles (%s), using the default"
+                    % (channel.topic, error))
+                qos = QoSProfile(depth=10)
+            pub = self._publishers[channel.channel_id] = self.node.create_publisher(
+                msg_type, channel.topic, qos)
+            self._wait_for_subscriber(pub, channel.topic)
+        return pub
+
+    def _skip(self, topic: str, reason: str) -> None:
+        self._skipped[topic] = reason
+        self.node.get_logger().warning("skipping topic '%s': %s" % (topic, reason))
+
+    def _wait_for_subscriber(self, pub, topic: str) -> None:
+        if not self.wait_for_subscribers:
+            return
+        deadline = time.monotonic() + WAIT_TIMEOUT_S
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            if self.stop_event.wait(0.01):
+                return
+        if pub.get_subscription_count() == 0:
+            self.node.get_logger().warning("no subscriber on '%s' after %.0f s, playing anyway"
+                                           % (topic, WAIT_TIMEOUT_S))
+
+    def _publish_clock(self, bag_time_ns: int) -> None:
+        msg = self._clock_type()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(bag_time_ns), 1_000_000_000)
+        self._clock_pub.publish(msg)
+
+    def _wait_until(self, wall_target: float, bag_time_at) -> bool:
+        """Sleep until a wall time (monotonic), publishing /clock; False when stopped."""
+        while True:
+            now = time.monotonic()
+            if self.stop_event.is_set():
+                return False
+            if now >= wall_target:
+                return True
+            wake = wall_target
+            if self._clock_pub is not None:
+                if now >= self._next_clock:
+                    self._publish_clock(bag_time_at(now))
+                    self._next_clock += 1.0 / self.clock_hz
+                wake = min(wake, self._next_clock)
+            if self.stop_event.wait(max(0.0, wake - now)):
+                return False
+
+    def play_once(self) -> MessageStream:
+        """Play the file once; return the stream (its recovery says what was read)."""
+        stream = MessageStream(self.path, self.topics)
+        first_ns = None
+        start_ns = wall_start = None
+
+        def bag_time_at(wall: float) -> int:
+            return int(start_ns + (wall - wall_start) * self.rate * 1e9)
+
+        for channel, log_time, _, payload in stream:
+            if first_ns is None:
+                first_ns = log_time
+            if log_time < first_ns + self.start_offset_ns:
+                continue
+            pub = self._publisher(channel)
+            if pub is None:
+                continue
+            if start_ns is None:
+                start_ns, wall_start = first_ns + self.start_offset_ns, time.monotonic()
+                self._next_clock = wall_start
+            target = wall_start + (log_time - start_ns) / (self.rate * 1e9)
+            if not self._wait_until(target, bag_time_at):
+                break
+            pub.publish(payload)
+            self.published += 1
+        return stream
+
+    def play(self) -> List[MessageStream]:
+        """Play (repeatedly with loop) until the end or a stop; return the passes."""
+        passes = []
+        while not self.stop_event.is_set():
+            passes.append(self.play_once())
+            if passes[-1].messages == 0 or not self.loop:
+                break
+        return passes
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command line parser of mcap_replay."""
+    parser = argparse.ArgumentParser(
+        prog='mcap_replay', description='Publish a ROS 2 MCAP recording at its recorded timing.')
+    parser.add_argument('file', help='the .mcap file')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
+    parser.add_argument('--loop', action='store_true', help='play again when the end is reached')
+    parser.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                        help='start S seconds (recorded time) after the first message')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
+    parser.add_argument('--clock', type=float, nargs='?', const=DEFAULT_CLOCK_HZ, default=None,
+                        metavar='HZ', help='publish /clock from the recorded times '
+                        '(default %.0f Hz)' % DEFAULT_CLOCK_HZ)
+    parser.add_argument('--wait-for-subscribers', action='store_true',
+                        help='before the first message of a topic, wait (up to %.0f s) for a '
+                        'subscriber to match' % WAIT_TIMEOUT_S)
+    return parser
+
+
+def main(args=None) -> int:
+    """Run mcap_replay (console script)."""
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if args is None else args)
+    options = build_parser().parse_args(remove_ros_args(argv)[1:])
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('mcap_replay')
+    code = 0
+    try:
+        player = Player(node, options.file, rate=options.rate, loop=options.loop,
+                        start_offset_s=options.start_offset, topics=options.topics,
+                        clock_hz=options.clock, wait_for_subscribers=options.wait_for_subscribers,
+                        stop_event=stop)
+        passes = player.play()
+        recovery = passes[-1].recovery() if passes else None
+        if recovery is not None and not recovery.complete:
+            node.get_logger().warning('%s: %s' % (options.file, recovery.describe()))
+        if player.published == 0 and not stop.is_set():
+            raise ReplayError("nothing playable in '%s'" % options.file)
+        node.get_logger().info('published %d messages from %s' % (
+            player.published, options.file))
+    except (RecordingReadError, ReplayError) as error:
+        print('mcap_replay: error: %s' % error, file=sys.stderr)
+        code = 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
