@@ -83,11 +83,12 @@ def ros_env(domain_id: int) -> dict:
     return env
 
 
-def start_fake_node(domain_id: int, *ros_args: str, blocks: int = 0, log_path=None):
+def start_fake_node(domain_id: int, *ros_args: str, blocks: int = 0, log_path=None, cwd=None):
     """Start the stand-in publisher node; returns the Popen (stdout+stderr to log_path)."""
     out = open(log_path, 'w') if log_path else subprocess.DEVNULL
     cmd = [PYTHON, HERE, str(blocks), '--ros-args'] + list(ros_args)
-    return subprocess.Popen(cmd, env=ros_env(domain_id), stdout=out, stderr=subprocess.STDOUT)
+    return subprocess.Popen(cmd, env=ros_env(domain_id), stdout=out, stderr=subprocess.STDOUT,
+                            cwd=cwd)
 
 
 def stop_process(proc, sig=signal.SIGINT, timeout: float = 10.0) -> int:
@@ -167,3 +168,72 @@ def fake_node_main(argv) -> int:
 
 if __name__ == '__main__':
     sys.exit(fake_node_main(sys.argv))
+
+
+class Listener:
+    """An in-process subscriber on its own domain; spins in a thread, keeps what arrives."""
+
+    def __init__(self, domain_id: int, topics: dict, raw: bool = False):
+        """Subscribe topics {name: (msg_type, qos)}; `raw` keeps serialized bytes."""
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('recording_test_listener', context=self.context)
+        self.received = {name: [] for name in topics}
+        self._lock = threading.Lock()
+        for name, (msg_type, qos) in topics.items():
+            self.node.create_subscription(
+                msg_type, name, lambda msg, name=name: self._keep(name, msg), qos, raw=raw)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _keep(self, name, msg):
+        with self._lock:
+            self.received[name].append((time.monotonic(), msg))
+
+    def _spin(self):
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception:  # shutdown while spinning
+            pass
+
+    def count(self, name: str) -> int:
+        """Return the number of messages received on a topic."""
+        with self._lock:
+            return len(self.received[name])
+
+    def messages(self, name: str) -> list:
+        """Return the messages received on a topic (arrival order)."""
+        with self._lock:
+            return [m for _, m in self.received[name]]
+
+    def arrivals(self, name: str) -> list:
+        """Return the monotonic arrival times of a topic's messages."""
+        with self._lock:
+            return [t for t, _ in self.received[name]]
+
+    def call(self, srv_type, name: str, timeout: float = 10.0):
+        """Call a service; return the response (None on timeout)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(srv_type.Request())
+            wait_for(future.done, timeout)
+            return future.result() if future.done() else None
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self):
+        """Stop spinning and shut the context down."""
+        import rclpy
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=2.0)

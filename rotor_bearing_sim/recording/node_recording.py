@@ -93,7 +93,7 @@ class NodeRecording:
             return 'already recording to %s' % self._path
         if path is None:
             path = self._node.get_parameter('record_path').value or DEFAULT_SERVICE_PATH
-        path = expand_record_path(path)
+        path = os.path.abspath(expand_record_path(path))
         wanted = self._record_topics()
         if wanted:
             unknown = [w for w in wanted if self._resolve(w) not in self._resolved and
@@ -143,8 +143,9 @@ class NodeRecording:
 
     def _on_start(self, request, response):
         try:
+            was_recording = self.recording
             response.message = self.start()
-            response.success = self.recording
+            response.success = self.recording and not was_recording
         except (RecordingIOError, OSError, ValueError) as error:
             response.success = False
             response.message = str(error)
