@@ -1,0 +1,392 @@
+"""
+The `bearing` node: the rotor-bearing model in real time, streaming vibration and forces.
+
+A steady-clock timer advances the model by the steps due since the start (wall time x
+real_time_factor x 1/dt_s), decimates the 100 kHz outputs through anti-aliasing filters
+whose state runs across blocks, and publishes full blocks as PointCloud2 tables. Speed and
+load follow `speed_cmd` and `load_cmd` through rate limiters. See docs/node.md.
+"""
+
+import sys
+import time
+from typing import Optional
+
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from rotor_bearing_sim import __version__
+from rotor_bearing_sim.core import BearingSimError, BearingSimulator, DivergenceError, geometry
+from rotor_bearing_sim.node.blocks import (BlockEncoder, force_fields, stamp_from_ns,
+                                           VIBRATION_FIELDS)
+from rotor_bearing_sim.node.commands import CommandInput, RateLimiter
+from rotor_bearing_sim.node.diagnostics import DiagnosticsReporter, RunSnapshot
+from rotor_bearing_sim.node.parameters import (ALL_SPECS, apply_changes, build, dt_ns,
+                                               SPEC_NAMES, steps_per_second)
+from rotor_bearing_sim.node.streams import BlockStream
+from rotor_bearing_sim.node.timing import NS_PER_S, StepClock, TickMonitor
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+try:        # recording (issue 4) is optional until rotor_bearing_sim.recording provides it
+    from rotor_bearing_sim.recording.node_recording import NodeRecording
+except ImportError:
+    NodeRecording = None
+
+# Steps advanced per call of the model (10 ms of sim at 100 kHz): small enough to keep the
+# executor responsive when flat out, large enough that Python overhead stays near 1 %.
+CHUNK_STEPS = 1000
+# A tick works on the steps due for at most this many tick periods, then yields to the
+# executor (commands, parameters, services); the rest is done in the next ticks.
+TICK_BUDGET_PERIODS = 1.0
+# A tick starting more than this fraction of a period after its slot is late.
+LATE_TICK_FRACTION = 0.5
+# A block published more than this many tick periods after its last sample fell due is late.
+LATE_BLOCK_PERIODS = 2.0
+# Option changes that rebuild the sample streams.
+STREAM_OPTIONS = ('output_rate_hz', 'force_rate_hz', 'block_duration_s')
+VIBRATION_COLUMNS = VIBRATION_FIELDS[1:]          # x, y, vx, vy, ax, ay
+HARDWARE_ID = 'rotor_bearing_sim'
+
+
+def _reliable(depth: int) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class BearingNode(Node):
+    """A virtual rolling bearing: model, streams, commands, diagnostics, reset."""
+
+    def __init__(self, **kwargs):
+        """Declare parameters, build and compile the model, then start the timers."""
+        super().__init__('bearing', **kwargs)
+        for spec in ALL_SPECS:
+            self.declare_parameter(spec.name, spec.default, spec.descriptor())
+        self.params, self.opts = build({s.name: self.get_parameter(s.name).value
+                                        for s in ALL_SPECS})
+        self.model_rate_hz = steps_per_second(self.params)
+        self.dt_ns = dt_ns(self.params)
+        self.sim = BearingSimulator(self.params)
+        compile_s = self.sim.warm_up()
+        self.steps = 0
+        self._counter_base = [0, 0, 0]        # Newton counters of the simulator before a reset
+        self._failure = ''
+        self._contacts = 0
+        self._last_out = None                 # outputs of the latest model chunk
+        self._late_blocks = 0
+        self._blocks_published = 0
+        self.speed = CommandInput(
+            'speed_cmd', 'rev/min', 'max_speed_rpm', self.opts.max_speed_rpm,
+            RateLimiter(self.params.speed_rpm, self.opts.max_acceleration_rpm_per_s,
+                        self.params.dt_s))
+        self.load = CommandInput(
+            'load_cmd', 'N', 'max_load_n', self.opts.max_load_n,
+            RateLimiter(self.params.load_n, self.opts.max_load_rate_n_per_s, self.params.dt_s))
+        self._vib_encoder = BlockEncoder(VIBRATION_FIELDS, self.opts.frame_id)
+        self._force_encoder = BlockEncoder(force_fields(self.params.n_rollers),
+                                           self.opts.frame_id)
+        self._start_streams(warm_up=True)
+
+        block_qos = _reliable(self.opts.qos_depth)
+        self._pub_vibration = self.create_publisher(PointCloud2, 'vibration', block_qos)
+        self._pub_forces = self.create_publisher(PointCloud2, 'contact_forces', block_qos)
+        self._pub_joints = self.create_publisher(JointState, 'joint_states', _reliable(10))
+        self._pub_clock = self.create_publisher(ClockMsg, '/clock', _reliable(10))
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', _reliable(10))
+        self.create_subscription(Float64, 'speed_cmd', self._on_speed_cmd, _reliable(10))
+        self.create_subscription(Float64, 'load_cmd', self._on_load_cmd, _reliable(10))
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self._recording = None
+        if NodeRecording is not None:
+            self._recording = NodeRecording(
+                self, {self._pub_vibration.topic_name: (PointCloud2, block_qos),
+                       self._pub_forces.topic_name: (PointCloud2, block_qos),
+                       self._pub_joints.topic_name: (JointState, _reliable(10))},
+                self.parameter_values, __version__)
+        self._reporter = DiagnosticsReporter(self.get_fully_qualified_name(), HARDWARE_ID)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._tick_period_ns = round(NS_PER_S / self.opts.tick_rate_hz)
+        start = time.monotonic_ns()
+        self._stepper = StepClock(self.model_rate_hz, self.opts.real_time_factor, start)
+        self._ticks = TickMonitor(self._tick_period_ns, start,
+                                  round(LATE_TICK_FRACTION * self._tick_period_ns))
+        self.create_timer(self._tick_period_ns / NS_PER_S, self._on_tick, clock=steady)
+        self.create_timer(self.opts.diagnostics_period_s, self._publish_diagnostics,
+                          clock=steady)
+        self.get_logger().info(
+            f'{self.params.model} model, Nb = {self.params.n_rollers}, '
+            f'{self.model_rate_hz} steps/s, real_time_factor {self.opts.real_time_factor:g}, '
+            f'kernels ready in {compile_s:.2f} s')
+
+    # ---- stepping -------------------------------------------------------------------------
+
+    @property
+    def sim_time_ns(self) -> int:
+        """Sim time of the latest step, integer ns (steps x dt)."""
+        return self.steps * self.dt_ns
+
+    def _on_tick(self) -> None:
+        now = time.monotonic_ns()
+        self._ticks.tick(now)
+        if self.sim.status == 'failed':
+            return
+        due = self._stepper.steps_due(now, self.steps)
+        deadline = now + TICK_BUDGET_PERIODS * self._tick_period_ns
+        start_steps = self.steps
+        while self.sim.status != 'failed' and (due is None or due > 0):
+            n = CHUNK_STEPS if due is None else min(due, CHUNK_STEPS)
+            self._advance(n)
+            if due is not None:
+                due -= n
+            if time.monotonic_ns() >= deadline:
+                break
+        if self.steps != start_steps:
+            self._publish_state()
+
+    def _advance(self, n_steps: int) -> None:
+        speed = self.speed.limiter.ramp(n_steps)
+        load = self.load.limiter.ramp(n_steps)
+        try:
+            out = self.sim.advance(n_steps, speed, load)
+        except DivergenceError as err:
+            out = err.partial
+            self._failure = str(err)
+            self.get_logger().error(f'{err}; stepping stopped (call ~/reset to restart)')
+        if len(out):
+            self._last_out = out
+            self._contacts = int(out.n_contacts[-1])
+            vib = np.column_stack((out.x, out.y, out.vx, out.vy, out.ax, out.ay))
+            forces = np.column_stack((out.q_in, out.theta_cage))
+            self.steps += len(out)
+            self._publish_blocks(self._vib_stream.push(vib), self._force_stream.push(forces))
+        if self.sim.status == 'failed':
+            self._publish_blocks(self._vib_stream.flush(), self._force_stream.flush())
+
+    # ---- streams --------------------------------------------------------------------------
+
+    def _start_streams(self, warm_up: bool = False) -> None:
+        """(Re)start the vibration and contact-force streams at the current step."""
+        nb = self.params.n_rollers
+        vib_factor = self.model_rate_hz // self.opts.output_rate_hz
+        force_factor = self.model_rate_hz // self.opts.force_rate_hz
+        self._vib_stream = BlockStream(
+            vib_factor, len(VIBRATION_COLUMNS),
+            round(self.opts.block_duration_s * self.opts.output_rate_hz), self.steps)
+        self._force_stream = BlockStream(
+            force_factor, nb + 1, round(self.opts.block_duration_s * self.opts.force_rate_hz),
+            self.steps, n_sampled=1)
+        if warm_up:        # compile (or load) the filter kernel before any timer runs
+            for stream in (self._vib_stream, self._force_stream):
+                stream.decimator.process(np.zeros((4 * stream.decimator.half + 4,
+                                                   stream.decimator.n_channels)))
+                stream.decimator.reset()
+
+    def _restart_streams(self) -> None:
+        """Publish what the streams hold as last short blocks, then start new streams."""
+        self._publish_blocks(self._vib_stream.flush(), self._force_stream.flush())
+        self._start_streams()
+
+    def _publish_blocks(self, vib_blocks, force_blocks) -> None:
+        now = time.monotonic_ns()
+        for first_step, rows in vib_blocks:
+            table = np.empty((rows.shape[0], rows.shape[1] + 1))
+            table[:, 0] = self._relative_times(rows.shape[0], self._vib_stream.factor)
+            table[:, 1:] = rows
+            self._publish_block(self._pub_vibration, self._vib_encoder, table, first_step,
+                                self._vib_stream.factor, now)
+        for first_step, rows in force_blocks:
+            table = np.empty((rows.shape[0], rows.shape[1] + 1))
+            table[:, 0] = self._relative_times(rows.shape[0], self._force_stream.factor)
+            table[:, 1] = rows[:, -1]
+            table[:, 2:] = rows[:, :-1]
+            self._publish_block(self._pub_forces, self._force_encoder, table, first_step,
+                                self._force_stream.factor, now)
+
+    def _relative_times(self, n: int, factor: int) -> np.ndarray:
+        return np.arange(n) * (factor * self.dt_ns / NS_PER_S)
+
+    def _publish_block(self, pub, encoder: BlockEncoder, table: np.ndarray, first_step: int,
+                       factor: int, now_ns: int) -> None:
+        stamp_ns = first_step * self.dt_ns
+        msg = encoder.encode(table, stamp_ns)
+        pub.publish(msg)
+        self._blocks_published += 1
+        due_ns = self._stepper.wall_ns_of_step(first_step + (table.shape[0] - 1) * factor)
+        if due_ns is not None and now_ns - due_ns > LATE_BLOCK_PERIODS * self._tick_period_ns:
+            self._late_blocks += 1
+        if self._recording is not None:
+            self._recording.on_publish(pub.topic_name, msg, stamp_ns)
+
+    def _publish_state(self) -> None:
+        stamp = stamp_from_ns(self.sim_time_ns)
+        out = self._last_out
+        shaft_rad_s = geometry.rpm_to_rad_s(self.speed.limiter.value)
+        joints = JointState(name=['shaft', 'cage'],
+                            position=[float(out.theta_shaft[-1]), float(out.theta_cage[-1])],
+                            velocity=[shaft_rad_s,
+                                      geometry.cage_speed_rad_s(shaft_rad_s, self.params)])
+        joints.header.stamp = stamp
+        joints.header.frame_id = self.opts.frame_id
+        self._pub_joints.publish(joints)
+        if self._recording is not None:
+            self._recording.on_publish(self._pub_joints.topic_name, joints, self.sim_time_ns)
+        if self.opts.publish_clock:
+            self._pub_clock.publish(ClockMsg(clock=stamp))
+
+    # ---- commands and services ------------------------------------------------------------
+
+    def _on_speed_cmd(self, msg: Float64) -> None:
+        self._take_command(self.speed, msg)
+
+    def _on_load_cmd(self, msg: Float64) -> None:
+        self._take_command(self.load, msg)
+
+    def _take_command(self, command: CommandInput, msg: Float64) -> None:
+        reason = command.offer(msg.data)
+        if reason is not None:
+            self.get_logger().warning(reason)
+        elif self._recording is not None:
+            self._recording.on_command(command.topic, msg, self.sim_time_ns)
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        """Restore the model's initial state, initial speed and load; sim time runs on."""
+        self._publish_blocks(self._vib_stream.flush(), self._force_stream.flush())
+        self._counter_base = self._counters()
+        self.sim.reset()
+        self.speed.limiter.reset(self.params.speed_rpm)
+        self.load.limiter.reset(self.params.load_n)
+        self._failure = ''
+        self._stepper.restart(time.monotonic_ns(), self.steps)
+        self._start_streams()
+        response.success = True
+        response.message = (f'initial state restored at sim time '
+                            f'{self.sim_time_ns / NS_PER_S:.6f} s, speed '
+                            f'{self.params.speed_rpm:g} rev/min, load {self.params.load_n:g} N')
+        self.get_logger().info(response.message)
+        return response
+
+    # ---- parameters -----------------------------------------------------------------------
+
+    def parameter_values(self) -> dict:
+        """Return the current value of every declared parameter of the run."""
+        return {s.name: self.get_parameter(s.name).value for s in ALL_SPECS}
+
+    def _changes(self, parameters) -> dict:
+        return {p.name: p.value for p in parameters if p.name in SPEC_NAMES}
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """Validate a parameter change as a whole; refuse it with the value and the limit."""
+        try:
+            _, opts = apply_changes(self.params, self.opts, self._changes(parameters))
+            for command, limit in ((self.speed, opts.max_speed_rpm),
+                                   (self.load, opts.max_load_n)):
+                if command.limiter.target > limit:
+                    raise ValueError(f'{command.max_name} = {limit!r} is invalid: must be >= '
+                                     f'the current {command.topic} target '
+                                     f'{command.limiter.target:g} {command.unit}')
+        except ValueError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters) -> None:
+        changes = self._changes(parameters)
+        if not changes:
+            return
+        old_opts = self.opts
+        new_params, self.opts = apply_changes(self.params, self.opts, changes)
+        if new_params != self.params:
+            self.sim.set_params(new_params)
+            self.params = new_params
+        self.speed.max_value = self.opts.max_speed_rpm
+        self.load.max_value = self.opts.max_load_n
+        self.speed.limiter.max_rate_per_s = self.opts.max_acceleration_rpm_per_s
+        self.load.limiter.max_rate_per_s = self.opts.max_load_rate_n_per_s
+        if self.opts.real_time_factor != old_opts.real_time_factor:
+            self._stepper.set_real_time_factor(self.opts.real_time_factor,
+                                               time.monotonic_ns(), self.steps)
+        if any(getattr(self.opts, n) != getattr(old_opts, n) for n in STREAM_OPTIONS):
+            self._restart_streams()
+        listed = ', '.join(f'{k} = {v!r}' for k, v in changes.items())
+        self.get_logger().info(f'parameters set: {listed}')
+
+    # ---- diagnostics ----------------------------------------------------------------------
+
+    def _counters(self):
+        base = self._counter_base
+        return [base[0] + self.sim.newton_iterations_total,
+                max(base[1], self.sim.newton_iterations_max),
+                base[2] + self.sim.nonconverged_steps]
+
+    def snapshot(self) -> RunSnapshot:
+        """Return the run's figures now (counters since the start of the node)."""
+        now = time.monotonic_ns()
+        due = self._stepper.steps_due(now, self.steps)
+        newton_total, newton_max, nonconverged = self._counters()
+        extra = {} if self._recording is None else dict(self._recording.status())
+        return RunSnapshot(
+            wall_ns=now, steps=self.steps, model_rate_hz=self.model_rate_hz,
+            sim_time_s=self.sim_time_ns / NS_PER_S,
+            real_time_factor_target=self.opts.real_time_factor,
+            behind_s=None if due is None else due / self.model_rate_hz,
+            tick_period_s=self._tick_period_ns / NS_PER_S, ticks=self._ticks.ticks,
+            late_ticks=self._ticks.late_ticks, missed_tick_slots=self._ticks.missed_slots,
+            worst_tick_lateness_s=self._ticks.worst_lateness_ns / NS_PER_S,
+            late_blocks=self._late_blocks, blocks_published=self._blocks_published,
+            newton_iterations_total=newton_total, newton_iterations_max=newton_max,
+            nonconverged_steps=nonconverged, contacts=self._contacts,
+            speed_target_rpm=self.speed.limiter.target,
+            speed_actual_rpm=self.speed.limiter.value, load_target_n=self.load.limiter.target,
+            load_actual_n=self.load.limiter.value,
+            rejected_commands=self.speed.rejected + self.load.rejected,
+            last_refusal=_latest_refusal(self.speed, self.load), model=self.params.model,
+            failed=self.sim.status == 'failed', failure=self._failure, extra=extra)
+
+    def _publish_diagnostics(self) -> None:
+        self._pub_diag.publish(self._reporter.array(stamp_from_ns(self.sim_time_ns),
+                                                    self.snapshot()))
+
+    def destroy_node(self) -> None:
+        """Close the recording (if any), then destroy the node."""
+        if self._recording is not None:
+            self._recording.close()
+            self._recording = None
+        super().destroy_node()
+
+
+def _latest_refusal(*commands: CommandInput) -> str:
+    return ' | '.join(c.last_refusal for c in commands if c.last_refusal)
+
+
+def main(args=None) -> int:
+    """Run the bearing node until SIGINT or SIGTERM (rclpy handles both); return 0."""
+    rclpy.init(args=args)
+    node: Optional[BearingNode] = None
+    rc = 0
+    try:
+        node = BearingNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BearingSimError, ParameterException) as err:
+        print(f'bearing_node: {err}', file=sys.stderr)
+        rc = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
