@@ -209,7 +209,7 @@ def test_plays_foreign_ros2_mcap(tmp_path):
         code, _, err = _finish(_replay(path, '--rate', '4'))
         assert code == 0, err
         assert wait_for(lambda: node.count('/chatter') >= 20, 10.0)
-        assert [m.data for m in node.messages('/chatter')] == ['hello %d' % i
-                                                                 for i in range(20)]
+        expected = ['hello %d' % i for i in range(20)]
+        assert [m.data for m in node.messages('/chatter')] == expected
     finally:
         node.close()
