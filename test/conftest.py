@@ -36,12 +36,15 @@ def load_params():
 
 def run_core(params, model: str, duration_s: float, speed_rpm: float, load_n: float = None,
              decimate: int = 1):
-    """Run the core simulator from its initial state; return (SimOutput, simulator)."""
+    """Run the core from its initial state (n_steps rounded to decimate); return (out, sim)."""
     from rotor_bearing_sim.core import BearingSimulator
+    load_n = float(params.load_n if load_n is None else load_n)
+    # The initial acceleration is computed from the parameters' speed and load, so they are
+    # set to the run's values (else the first step starts from an inconsistent state).
+    params = params.replace(speed_rpm=float(speed_rpm), load_n=load_n)
     sim = BearingSimulator(params, model=model)
-    n_steps = int(round(duration_s / params.dt_s))
-    out = sim.advance(n_steps=n_steps, speed_rpm=float(speed_rpm),
-                      load_n=float(params.load_n if load_n is None else load_n),
+    n_steps = int(round(duration_s / params.dt_s / decimate)) * decimate
+    out = sim.advance(n_steps=n_steps, speed_rpm=float(speed_rpm), load_n=load_n,
                       decimate=decimate)
     assert sim.status == 'running', sim.message
     assert np.all(np.isfinite(out.y))

@@ -49,7 +49,7 @@ FINE_DT_S = 1e-6
 # that even dt = 1e-6 is 3-5 % off; the Newmark twin covers that case.)
 #
 # Bounds: at dt = 1e-6, REL_TOL = 1 % (2.7x the worst measured 3.7e-3). A contact stiffness
-# x1.2 in the reference gives 20-80 % (test_wrong_reference_disagrees asserts > REL_TOL).
+# x1.2 in the reference gives 29-64 % (test_wrong_reference_disagrees asserts > REL_TOL).
 # At dt = 1e-5, PRODUCTION_REL_TOL = 30 % (1.6x the worst measured 0.19): a gross check only,
 # the discriminating ones are the fine-step and the twin comparisons.
 REL_TOL = 0.01
@@ -134,14 +134,14 @@ def test_production_step_error(case):
     assert max(coarse.values()) > 10.0 * max(fine.values())
 
 
-def test_wrong_reference_disagrees(case):
+@pytest.mark.parametrize('model', ['reduced', 'full'])
+def test_wrong_reference_disagrees(params, model):
     """A reference with contact stiffness x1.2 falls outside REL_TOL of the core."""
-    if case['race'] is not None:
-        pytest.skip('negative check run on the configured waviness only')
-    wrong = _reference(case['p'], case['model'], case['t'],
-                       stiffness_scale=WRONG_STIFFNESS_SCALE)
-    errors = _relative_errors(case['fine'], wrong)
-    print(case['model'], 'wrong K', _fmt(errors))
+    t_eval = np.arange(1, int(round(DURATION_S / PRODUCTION_DT_S)) + 1) * PRODUCTION_DT_S
+    core = _core_at(params, model, FINE_DT_S, t_eval)
+    wrong = _reference(params, model, t_eval, stiffness_scale=WRONG_STIFFNESS_SCALE)
+    errors = _relative_errors(core, wrong)
+    print(model, 'wrong K', _fmt(errors))
     assert max(errors['x'], errors['y']) > REL_TOL
 
 
