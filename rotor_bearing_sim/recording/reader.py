@@ -451,6 +451,22 @@ class Recording:
         data = self._data.get(self.channel(topic).channel_id)
         return list(data.payloads) if data else []
 
+    def messages(self, topic: str) -> List[Tuple[int, object]]:
+        """
+        Return (log time ns, message) of a non-PointCloud2 topic, deserialized.
+
+        Needs the message type installed (rclpy deserialization); a few µs per message.
+        """
+        from rclpy.serialization import deserialize_message
+        from rotor_bearing_sim.recording.schema import message_class
+        channel = self.channel(topic)
+        msg_type = message_class(channel.schema_name)
+        data = self._data.get(channel.channel_id)
+        if data is None:
+            return []
+        return [(t, deserialize_message(p, msg_type))
+                for t, p in zip(data.log_times, data.payloads)]
+
     def table(self, topic: str) -> Dict[str, np.ndarray]:
         """
         Return a PointCloud2 topic as concatenated columns (one array per field).

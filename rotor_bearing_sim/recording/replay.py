@@ -10,7 +10,6 @@ chunk; an unreadable one is a one-line error (exit 1). SIGINT and SIGTERM stop a
 """
 
 import argparse
-import importlib
 import signal
 import sys
 import threading
@@ -23,6 +22,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
 from rotor_bearing_sim.recording.reader import MessageStream, RecordingReadError
+from rotor_bearing_sim.recording.schema import message_class
 import yaml
 
 DEFAULT_CLOCK_HZ = 40.0  # as ros2 bag play --clock
@@ -46,17 +46,6 @@ _LIVELINESS = {'automatic': LivelinessPolicy.AUTOMATIC,
 
 class ReplayError(Exception):
     """Replay cannot go on (unreadable file, nothing playable)."""
-
-
-def message_class(type_name: str):
-    """Import the message class of 'pkg/msg/Type' (or 'pkg/Type')."""
-    parts = type_name.split('/')
-    if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise ImportError("'%s' is not a ROS message type name" % type_name)
-    module = importlib.import_module('%s.%s' % (parts[0], parts[1]))
-    return getattr(module, parts[2])
 
 
 def _enum(table, value, policy):

@@ -11,6 +11,7 @@ byte for byte.
 """
 
 import functools
+import importlib
 import json
 import os
 import re
@@ -130,3 +131,13 @@ def type_description_hash(type_name: str) -> Optional[str]:
         if entry.get('type_name') == type_name:
             return entry.get('hash_string')
     return None
+
+
+def message_class(type_name: str):
+    """Import the message class of 'pkg/msg/Type' (or 'pkg/Type'); ImportError if missing."""
+    package, kind, name = split_type_name(type_name) if _TYPE_RE.match(type_name) else (
+        None, None, None)
+    if package is None:
+        raise ImportError("'%s' is not a ROS message type name" % type_name)
+    module = importlib.import_module('%s.%s' % (package, kind))
+    return getattr(module, name)

@@ -1,0 +1,237 @@
+"""
+bearing_sim report FILE: draw a recorded run into one PNG.
+
+Panels: a spectrogram of the vertical acceleration ``ay`` with the varying-compliance (VC)
+frequency f_vc = Nb f_cage and its harmonics drawn along the recorded speed, the speed and
+load history, and the rotor orbit (x, y). The speed comes from /joint_states (shaft velocity),
+else from the diagnostics, else from the speed commands, else the run's speed_rpm; the load
+likewise from the diagnostics, the load commands or load_n. Bearing geometry comes from the
+run's parameters stored in the file.
+"""
+
+import argparse
+from dataclasses import fields
+import math
+import os
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+from rotor_bearing_sim.core import BearingParams, geometry
+from rotor_bearing_sim.recording.reader import open_recording, Recording, RecordingReadError
+
+N_HARMONICS = 4
+SPECTROGRAM_SEGMENT_S = 0.1       # window length; 10 Hz resolution
+MAX_SPECTROGRAM_COLUMNS = 1500    # long runs: segments are spread, not all computed
+MAX_ORBIT_POINTS = 200_000        # the orbit shows the last this many samples
+RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+
+
+class ReportError(Exception):
+    """A report cannot be drawn from a recording (no vibration, no geometry)."""
+
+
+def bearing_params(parameters: Dict) -> BearingParams:
+    """Return the BearingParams of a run from its recorded parameter set."""
+    names = {f.name for f in fields(BearingParams)}
+    try:
+        return BearingParams.from_dict({k: v for k, v in parameters.items() if k in names})
+    except (ValueError, TypeError) as error:
+        raise ReportError('recorded parameters give no valid bearing: %s' % error) from None
+
+
+def _step_history(rec: Recording, suffix: str, initial: Optional[float]):
+    """Return (t_s, value) of the commands on a '*<suffix>' topic, from an initial value."""
+    points = [(c['sim_time_ns'] * 1e-9, float(c['value'])) for c in rec.commands
+              if str(c.get('topic', '')).endswith(suffix)]
+    if initial is not None:
+        points.insert(0, (0.0, float(initial)))
+    if not points:
+        return None
+    t, v = np.array(points).T
+    return t, v
+
+
+def _diagnostic_history(rec: Recording, key: str):
+    """Return (t_s, value) of a diagnostics key over the recording, or None."""
+    topics = [c.topic for c in rec.channels.values()
+              if c.schema_name == 'diagnostic_msgs/msg/DiagnosticArray']
+    t, v = [], []
+    for topic in topics:
+        for log_time, msg in rec.messages(topic):
+            for status in msg.status:
+                for item in status.values:
+                    if item.key == key:
+                        try:
+                            v.append(float(item.value))
+                            t.append(log_time * 1e-9)
+                        except ValueError:
+                            pass
+    return (np.array(t), np.array(v)) if t else None
+
+
+def speed_history(rec: Recording) -> Tuple[np.ndarray, np.ndarray, str]:
+    """Return (t_s, speed_rpm, source) of a recording."""
+    joints = [c.topic for c in rec.channels.values()
+              if c.schema_name == 'sensor_msgs/msg/JointState']
+    for topic in joints:
+        t, v = [], []
+        for _, msg in rec.messages(topic):
+            if len(msg.velocity) and (not msg.name or msg.name[0] == 'shaft'):
+                t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                v.append(msg.velocity[0] * RAD_S_TO_RPM)
+        if t:
+            return np.array(t), np.array(v), topic
+    history = _diagnostic_history(rec, 'speed_actual_rpm')
+    if history is not None:
+        return history + ('diagnostics speed_actual_rpm',)
+    history = _step_history(rec, 'speed_cmd', rec.parameters.get('speed_rpm'))
+    if history is not None:
+        return history + ('speed commands',)
+    raise ReportError("no speed in '%s' (no joint_states, diagnostics, commands or "
+                      'speed_rpm parameter)' % rec.path)
+
+
+def load_history(rec: Recording) -> Optional[Tuple[np.ndarray, np.ndarray, str]]:
+    """Return (t_s, load_n, source) of a recording, or None."""
+    history = _diagnostic_history(rec, 'load_actual_n')
+    if history is not None:
+        return history + ('diagnostics load_actual_n',)
+    history = _step_history(rec, 'load_cmd', rec.parameters.get('load_n'))
+    if history is not None:
+        return history + ('load commands',)
+    return None
+
+
+def _spectrogram(t: np.ndarray, ay: np.ndarray):
+    """Return (segment centre times s, frequencies Hz, power dB) of ay."""
+    fs = 1.0 / float(np.median(np.diff(t)))
+    n = max(64, int(round(SPECTROGRAM_SEGMENT_S * fs)))
+    n_segments = len(ay) // n
+    if n_segments < 1:
+        raise ReportError('vibration too short for a spectrogram: %d samples, need %d'
+                          % (len(ay), n))
+    starts = np.linspace(0, len(ay) - n, min(n_segments * 2, MAX_SPECTROGRAM_COLUMNS))
+    starts = np.unique(starts.astype(np.int64))
+    window = np.hanning(n)
+    segments = ay[starts[:, None] + np.arange(n)[None, :]]
+    segments = (segments - segments.mean(axis=1, keepdims=True)) * window
+    power = np.abs(np.fft.rfft(segments, axis=1)) ** 2 / (fs * np.sum(window ** 2))
+    freqs = np.fft.rfftfreq(n, 1.0 / fs)
+    centres = t[starts + n // 2]
+    return centres, freqs, 10.0 * np.log10(power.T + 1e-300), fs
+
+
+def write_report(mcap_path: str, png_path: str) -> Dict:
+    """Draw the report of a recording into png_path; return summary figures."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+
+    try:
+        rec = open_recording(mcap_path)
+    except RecordingReadError as error:
+        raise ReportError(str(error)) from None
+    try:
+        vib = rec.vibration()
+    except KeyError as error:
+        raise ReportError(str(error).strip('"')) from None
+    if len(vib['t']) < 2:
+        raise ReportError("no vibration samples in '%s'" % mcap_path)
+    params = bearing_params(rec.parameters)
+    t_speed, speed_rpm, speed_source = speed_history(rec)
+    load = load_history(rec)
+    centres, freqs, power_db, fs = _spectrogram(vib['t'], vib['ay'])
+    speed_at = np.interp(centres, t_speed, speed_rpm)
+    vc_hz = np.array([geometry.vc_frequency_hz(s, params) for s in speed_at])
+
+    fig = plt.figure(figsize=(13, 9), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, height_ratios=[1.4, 1.0])
+    ax_spec = fig.add_subplot(grid[0, :])
+    top = np.max(power_db)
+    mesh = ax_spec.pcolormesh(centres, freqs, power_db, shading='nearest', cmap='magma',
+                              vmin=top - 80.0, vmax=top, rasterized=True)
+    fig.colorbar(mesh, ax=ax_spec, label='PSD of ay, dB re 1 (m/s²)²/Hz')
+    for k in range(1, N_HARMONICS + 1):
+        ax_spec.plot(centres, k * vc_hz, '--', lw=1.0, color='cyan' if k == 1 else 'white',
+                     label='%d × f_vc' % k if k <= 2 else None)
+    f_max = min(fs / 2.0, max(1.2 * N_HARMONICS * float(np.max(vc_hz)), 50.0))
+    ax_spec.set_ylim(0.0, f_max)
+    ax_spec.set_xlabel('sim time, s')
+    ax_spec.set_ylabel('frequency, Hz')
+    ax_spec.set_title('%s: spectrogram of ay, VC frequency Nb f_cage (Nb = %d) and harmonics'
+                      % (os.path.basename(mcap_path), params.n_rollers))
+    ax_spec.legend(loc='upper left')
+
+    ax_speed = fig.add_subplot(grid[1, 0])
+    ax_speed.plot(t_speed, speed_rpm, color='tab:blue', drawstyle='steps-post'
+                  if 'commands' in speed_source else 'default')
+    ax_speed.set_xlabel('sim time, s')
+    ax_speed.set_ylabel('speed, rev/min', color='tab:blue')
+    ax_speed.set_title('speed (%s) and load' % speed_source)
+    if load is not None:
+        ax_load = ax_speed.twinx()
+        ax_load.plot(load[0], load[1], color='tab:red',
+                     drawstyle='steps-post' if 'commands' in load[2] else 'default')
+        ax_load.set_ylabel('load, N (%s)' % load[2], color='tab:red')
+
+    ax_orbit = fig.add_subplot(grid[1, 1])
+    x_um, y_um = vib['x'][-MAX_ORBIT_POINTS:] * 1e6, vib['y'][-MAX_ORBIT_POINTS:] * 1e6
+    ax_orbit.plot(x_um, y_um, lw=0.4, color='tab:green')
+    ax_orbit.set_aspect('equal', adjustable='datalim')
+    ax_orbit.set_xlabel('x, µm')
+    ax_orbit.set_ylabel('y, µm')
+    ax_orbit.set_title('orbit (last %d samples)' % len(x_um))
+    directory = os.path.dirname(os.path.abspath(png_path))
+    os.makedirs(directory, exist_ok=True)
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+
+    peak_hz = float(freqs[np.argmax(np.where(freqs > 1.0, power_db[:, -1].T, -np.inf))])
+    return {
+        'file': os.path.abspath(mcap_path),
+        'png': os.path.abspath(png_path),
+        'file_size_bytes': os.path.getsize(mcap_path),
+        'complete': rec.recovery.complete,
+        'recovery': rec.recovery.describe(),
+        'duration_s': float(vib['t'][-1] - vib['t'][0]),
+        'vibration_samples': int(len(vib['t'])),
+        'vibration_rate_hz': float(fs),
+        'messages': int(rec.recovery.messages),
+        'speed_source': speed_source,
+        'speed_min_rpm': float(np.min(speed_rpm)),
+        'speed_max_rpm': float(np.max(speed_rpm)),
+        'vc_frequency_min_hz': float(np.min(vc_hz)),
+        'vc_frequency_max_hz': float(np.max(vc_hz)),
+        'ay_rms_m_per_s2': float(np.sqrt(np.mean(np.square(vib['ay'] - np.mean(vib['ay']))))),
+        'x_range_m': float(np.ptp(vib['x'])),
+        'y_range_m': float(np.ptp(vib['y'])),
+        'last_segment_peak_hz': peak_hz,
+        'last_segment_vc_hz': float(vc_hz[-1]),
+    }
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the 'report' subcommand on an argparse subparsers object."""
+    parser = subparsers.add_parser('report', help='draw a recording (spectrogram with VC '
+                                   'frequency, speed and load, orbit) into a PNG')
+    parser.add_argument('file', help='the .mcap recording')
+    parser.add_argument('-o', '--output', default=None,
+                        help='PNG to write (default: FILE with .png)')
+    parser.set_defaults(func=run)
+    return parser
+
+
+def run(args) -> int:
+    """Run 'bearing_sim report': write the PNG, print the summary; 0, or 1 on error."""
+    import sys
+    output = args.output or os.path.splitext(args.file)[0] + '.png'
+    try:
+        summary = write_report(args.file, output)
+    except (ReportError, OSError) as error:
+        print('bearing_sim report: error: %s' % error, file=sys.stderr)
+        return 1
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        text = '%.6g' % value if isinstance(value, float) else str(value)
+        print('%-*s  %s' % (width, key, text))
+    return 0
