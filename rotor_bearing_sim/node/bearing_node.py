@@ -29,16 +29,13 @@ from rotor_bearing_sim.node.commands import CommandInput, RateLimiter
 from rotor_bearing_sim.node.diagnostics import DiagnosticsReporter, RunSnapshot
 from rotor_bearing_sim.node.parameters import (ALL_SPECS, apply_changes, build, dt_ns,
                                                SPEC_NAMES, steps_per_second)
+from rotor_bearing_sim.node.shutdown import init_interruptible
 from rotor_bearing_sim.node.streams import BlockStream
 from rotor_bearing_sim.node.timing import NS_PER_S, StepClock, TickMonitor
+from rotor_bearing_sim.recording.node_recording import NodeRecording
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
-
-try:        # recording (issue 4) is optional until rotor_bearing_sim.recording provides it
-    from rotor_bearing_sim.recording.node_recording import NodeRecording
-except ImportError:
-    NodeRecording = None
 
 # Steps advanced per call of the model (10 ms of sim at 100 kHz): small enough to keep the
 # executor responsive when flat out, large enough that Python overhead stays near 1 %.
@@ -104,13 +101,12 @@ class BearingNode(Node):
         self.create_subscription(Float64, 'speed_cmd', self._on_speed_cmd, _reliable(10))
         self.create_subscription(Float64, 'load_cmd', self._on_load_cmd, _reliable(10))
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._recording = None
-        if NodeRecording is not None:
-            self._recording = NodeRecording(
-                self, {self._pub_vibration.topic_name: (PointCloud2, block_qos),
-                       self._pub_forces.topic_name: (PointCloud2, block_qos),
-                       self._pub_joints.topic_name: (JointState, _reliable(10))},
-                self.parameter_values, __version__)
+        self._recording = NodeRecording(
+            self, {self._pub_vibration.topic_name: (PointCloud2, block_qos),
+                   self._pub_forces.topic_name: (PointCloud2, block_qos),
+                   self._pub_joints.topic_name: (JointState, _reliable(10)),
+                   self._pub_diag.topic_name: (DiagnosticArray, _reliable(10))},
+            self.parameter_values, __version__)
         self._reporter = DiagnosticsReporter(self.get_fully_qualified_name(), HARDWARE_ID)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
@@ -168,8 +164,10 @@ class BearingNode(Node):
             self._contacts = int(out.n_contacts[-1])
             vib = np.column_stack((out.x, out.y, out.vx, out.vy, out.ax, out.ay))
             forces = np.column_stack((out.q_in, out.theta_cage))
+            first_step = self.steps + 1
             self.steps += len(out)
-            self._publish_blocks(self._vib_stream.push(vib), self._force_stream.push(forces))
+            self._publish_blocks(self._vib_stream.push(vib, first_step),
+                                 self._force_stream.push(forces, first_step))
         if self.sim.status == 'failed':
             self._publish_blocks(self._vib_stream.flush(), self._force_stream.flush())
 
@@ -193,7 +191,12 @@ class BearingNode(Node):
                 stream.decimator.reset()
 
     def _restart_streams(self) -> None:
-        """Publish what the streams hold as last short blocks, then start new streams."""
+        """
+        Publish what the streams hold as last short blocks, then start new streams.
+
+        The new streams start on the grid of their rates; the outputs the old filters still
+        held back (half a filter length) are not published.
+        """
         self._publish_blocks(self._vib_stream.flush(), self._force_stream.flush())
         self._start_streams()
 
@@ -225,8 +228,7 @@ class BearingNode(Node):
         due_ns = self._stepper.wall_ns_of_step(first_step + (table.shape[0] - 1) * factor)
         if due_ns is not None and now_ns - due_ns > LATE_BLOCK_PERIODS * self._tick_period_ns:
             self._late_blocks += 1
-        if self._recording is not None:
-            self._recording.on_publish(pub.topic_name, msg, stamp_ns)
+        self._recording.on_publish(pub.topic_name, msg, stamp_ns)
 
     def _publish_state(self) -> None:
         stamp = stamp_from_ns(self.sim_time_ns)
@@ -239,8 +241,7 @@ class BearingNode(Node):
         joints.header.stamp = stamp
         joints.header.frame_id = self.opts.frame_id
         self._pub_joints.publish(joints)
-        if self._recording is not None:
-            self._recording.on_publish(self._pub_joints.topic_name, joints, self.sim_time_ns)
+        self._recording.on_publish(self._pub_joints.topic_name, joints, self.sim_time_ns)
         if self.opts.publish_clock:
             self._pub_clock.publish(ClockMsg(clock=stamp))
 
@@ -256,19 +257,22 @@ class BearingNode(Node):
         reason = command.offer(msg.data)
         if reason is not None:
             self.get_logger().warning(reason)
-        elif self._recording is not None:
+        else:
             self._recording.on_command(command.topic, msg, self.sim_time_ns)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
-        """Restore the model's initial state, initial speed and load; sim time runs on."""
-        self._publish_blocks(self._vib_stream.flush(), self._force_stream.flush())
+        """
+        Restore the model's initial state, initial speed and load.
+
+        Sim time runs on and the streams go on without a gap: they show the jump to the
+        initial state (through the anti-aliasing filter, as a sensor would).
+        """
         self._counter_base = self._counters()
         self.sim.reset()
         self.speed.limiter.reset(self.params.speed_rpm)
         self.load.limiter.reset(self.params.load_n)
         self._failure = ''
         self._stepper.restart(time.monotonic_ns(), self.steps)
-        self._start_streams()
         response.success = True
         response.message = (f'initial state restored at sim time '
                             f'{self.sim_time_ns / NS_PER_S:.6f} s, speed '
@@ -333,7 +337,7 @@ class BearingNode(Node):
         now = time.monotonic_ns()
         due = self._stepper.steps_due(now, self.steps)
         newton_total, newton_max, nonconverged = self._counters()
-        extra = {} if self._recording is None else dict(self._recording.status())
+        extra = {} if self._recording is None else self._recording.status()
         return RunSnapshot(
             wall_ns=now, steps=self.steps, model_rate_hz=self.model_rate_hz,
             sim_time_s=self.sim_time_ns / NS_PER_S,
@@ -353,8 +357,9 @@ class BearingNode(Node):
             failed=self.sim.status == 'failed', failure=self._failure, extra=extra)
 
     def _publish_diagnostics(self) -> None:
-        self._pub_diag.publish(self._reporter.array(stamp_from_ns(self.sim_time_ns),
-                                                    self.snapshot()))
+        msg = self._reporter.array(stamp_from_ns(self.sim_time_ns), self.snapshot())
+        self._pub_diag.publish(msg)
+        self._recording.on_publish(self._pub_diag.topic_name, msg, self.sim_time_ns)
 
     def destroy_node(self) -> None:
         """Close the recording (if any), then destroy the node."""
@@ -369,8 +374,8 @@ def _latest_refusal(*commands: CommandInput) -> str:
 
 
 def main(args=None) -> int:
-    """Run the bearing node until SIGINT or SIGTERM (rclpy handles both); return 0."""
-    rclpy.init(args=args)
+    """Run the bearing node until SIGINT or SIGTERM; return 0 (1 for a bad start value)."""
+    init_interruptible(args)
     node: Optional[BearingNode] = None
     rc = 0
     try:

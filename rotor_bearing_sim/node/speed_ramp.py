@@ -25,6 +25,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
+from rotor_bearing_sim.node.shutdown import init_interruptible
 from std_msgs.msg import Float64
 import yaml
 
@@ -183,7 +184,7 @@ def main(args=None) -> int:
     except (ValueError, OSError) as err:
         print(f'speed_ramp: {err}', file=sys.stderr)
         return 2
-    rclpy.init(args=args)
+    init_interruptible(args)
     node = None
     try:
         node = SpeedRampNode(profile, parsed.rate, parsed.topic, parsed.wait)

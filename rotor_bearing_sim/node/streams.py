@@ -1,8 +1,9 @@
 """
 A sample stream of the node: 100 kHz model columns -> decimated rows -> fixed-size blocks.
 
-The stream starts at model step `start_step`; its decimated sample k (0-based) is the model
-output at step start_step + (k + 1) * factor, time that step count times dt. Blocks hold
+The stream starts after model step `start_step` (a multiple of the factor, so that its
+samples lie on the grid of its rate); its decimated sample k (0-based) is the model output at
+step start_step + (k + 1) * factor, time that step count times dt. Blocks hold
 `block_samples` consecutive samples each; the sample times come from integer step counts,
 so stamps never drift.
 """
@@ -17,15 +18,20 @@ from rotor_bearing_sim.core.decimation import Decimator
 class BlockStream:
     """Decimate columns and cut the result into blocks of a fixed number of samples."""
 
-    def __init__(self, factor: int, n_channels: int, block_samples: int, start_step: int,
+    def __init__(self, factor: int, n_channels: int, block_samples: int, after_step: int,
                  n_sampled: int = 0):
-        """Decimate `n_channels` columns by `factor` (the last `n_sampled` unfiltered)."""
+        """
+        Decimate `n_channels` columns by `factor` (the last `n_sampled` unfiltered).
+
+        The stream takes the model outputs from the first multiple of `factor` at or after
+        model step `after_step` on.
+        """
         if block_samples < 1:
             raise ValueError(f'block_samples = {block_samples!r} is invalid: must be >= 1')
         self.decimator = Decimator(factor, n_channels, n_sampled=n_sampled)
         self.factor = int(factor)
         self.block_samples = int(block_samples)
-        self.start_step = int(start_step)
+        self.start_step = -(-int(after_step) // self.factor) * self.factor
         self._pending = np.empty((self.block_samples, n_channels))
         self._n_pending = 0
         self._next_sample = 0          # index of the first pending sample
@@ -34,8 +40,15 @@ class BlockStream:
         """Return the model step count at which decimated sample `k` is taken."""
         return self.start_step + (k + 1) * self.factor
 
-    def push(self, columns: np.ndarray) -> List[Tuple[int, np.ndarray]]:
-        """Feed model outputs (n, C); return the completed blocks as (first step, rows)."""
+    def push(self, columns: np.ndarray, first_step: int) -> List[Tuple[int, np.ndarray]]:
+        """
+        Feed model outputs (n, C) of steps first_step, first_step + 1, ...
+
+        Return the completed blocks as (step of their first sample, rows).
+        """
+        skip = self.start_step + 1 - first_step      # outputs before the stream's start
+        if skip > 0:
+            columns = columns[skip:]
         rows = self.decimator.process(columns)
         blocks = []
         i = 0
