@@ -98,15 +98,26 @@ class ReferenceModel:
             raise ValueError(f'wavy_race={self.wavy_race!r} is not outer, inner or none')
         self.x0 = float(p.initial_x_m)
         self.y0 = float(p.initial_y_m)
+        self.offsets = 2.0 * math.pi * np.arange(self.nb) / self.nb
+        self.set_speed(speed_rpm)
+
+    # ----------------------------------------------------------------- kinematics
+    def set_speed(self, speed_rpm: float, t0: float = 0.0, phi_s0: float = 0.0,
+                  phi_c0: float = 0.0) -> None:
+        """
+        Hold the shaft speed constant from time t0, where the angles are phi_s0, phi_c0.
+
+        Piecewise-constant speed is a sequence of such calls: phi(t) = phi0 + omega (t - t0).
+        """
         self.speed_rpm = float(speed_rpm)
         self.omega_s = self.speed_rpm * RPM_TO_RAD_S
         self.omega_c = cage_speed_rad_s(self.omega_s, self.r_pitch, self.r_roller)
-        self.offsets = 2.0 * math.pi * np.arange(self.nb) / self.nb
+        self._t0, self._phi_s0, self._phi_c0 = float(t0), float(phi_s0), float(phi_c0)
 
-    # ----------------------------------------------------------------- kinematics
     def angles(self, t: float):
         """Return (theta_j (Nb,), phi_s) at time t in rad (not wrapped)."""
-        return self.omega_c * t + self.offsets, self.omega_s * t
+        tau = t - self._t0
+        return self._phi_c0 + self.omega_c * tau + self.offsets, self._phi_s0 + self.omega_s * tau
 
     def waviness(self, theta, phi_s):
         """Return (w_in, w_out), the race surface heights in m seen by each roller."""
@@ -140,7 +151,7 @@ class ReferenceModel:
         delta_in, delta_out, nx, ny, theta = self.full_contacts(t, x, y, rho)
         q_in = self.k * np.maximum(delta_in, 0.0) ** HERTZ_EXPONENT
         q_out = self.k * np.maximum(delta_out, 0.0) ** HERTZ_EXPONENT
-        phi_s = self.omega_s * t
+        phi_s = self.angles(t)[1]
         cth, sth = np.cos(theta), np.sin(theta)
         ax = (-np.dot(q_in, nx) - self.c * vx + self.f_unbalance * math.cos(phi_s)) / self.mass
         ay = (-np.dot(q_in, ny) - self.c * vy - self.mass * self.g - self.load
@@ -196,7 +207,7 @@ class ReferenceModel:
         x, y, vx, vy = z
         delta, theta = self.reduced_overlap(t, x, y)
         q = self.k_series * np.maximum(delta, 0.0) ** HERTZ_EXPONENT
-        phi_s = self.omega_s * t
+        phi_s = self.angles(t)[1]
         ax = (-np.dot(q, np.cos(theta)) - self.c * vx
               + self.f_unbalance * math.cos(phi_s)) / self.mass
         ay = (-np.dot(q, np.sin(theta)) - self.c * vy - self.mass * self.g - self.load
@@ -321,14 +332,16 @@ class ReferenceModel:
 
 
 def newmark_reference(ref: ReferenceModel, model: str, n_steps: int, dt: float,
-                      tol_m: float = 1e-15):
+                      tol_m: float = 1e-15, speed_steps_rpm=None, load_steps_n=None):
     """
     Integrate with average-acceleration Newmark (beta 1/4, gamma 1/2), plain Python.
 
     The scheme of MODEL_NOTES 'Integration', written independently of the core: Newton on
     the accelerations' residual with a finite-difference Jacobian, iterated until the
     position update is below ``tol_m``. Returns positions (n_steps, n_dof) at the end of
-    every step.
+    every step. ``speed_steps_rpm`` / ``load_steps_n`` (n_steps,) make speed and load
+    piecewise constant, one value per step (held over the step ending at t_k); the angles
+    are the integrals of the speed. The initial acceleration uses ref's speed and load.
     """
     f = ref.rhs(model)
     z = ref.initial(model)
@@ -345,6 +358,12 @@ def newmark_reference(ref: ReferenceModel, model: str, n_steps: int, dt: float,
 
     for k in range(n_steps):
         t1 = (k + 1) * dt
+        if speed_steps_rpm is not None:
+            theta0, phi_s0 = ref.angles(k * dt)
+            ref.set_speed(speed_steps_rpm[k], t0=k * dt, phi_s0=phi_s0,
+                          phi_c0=theta0[0] - ref.offsets[0])
+        if load_steps_n is not None:
+            ref.load = float(load_steps_n[k])
         q1 = q + dt * v + 0.25 * dt ** 2 * a
         for _ in range(50):
             r, a1, v1 = residual(t1, q1, q, v, a)

@@ -30,6 +30,7 @@ from conftest import run_core
 import numpy as np
 import pytest
 from reference_model import newmark_reference, ReferenceModel
+from rotor_bearing_sim.core import BearingSimulator
 
 DURATION_S = 0.02
 SPEED_RPM = 1500.0
@@ -178,3 +179,25 @@ def test_newmark_twin_detects_one_percent_stiffness(params):
                              'reduced', TWIN_STEPS, PRODUCTION_DT_S)
     err = np.max(np.abs(out.y - twin[:, 1])) / np.ptp(twin[:, 1])
     assert err > 1e3 * TWIN_REL_TOL
+
+
+@pytest.mark.parametrize('race', ['outer', 'inner'])
+@pytest.mark.parametrize('model', ['reduced', 'full'])
+def test_speed_and_load_ramp_matches_newmark_twin(params, model, race):
+    """Per-step speed (1000 to 4000 rev/min) and load (6 to 12 N) arrays: core equals twin."""
+    p = params.replace(wavy_race=race, dt_s=PRODUCTION_DT_S, speed_rpm=1000.0, load_n=6.0)
+    speed = np.linspace(1000.0, 4000.0, TWIN_STEPS)
+    load = np.linspace(6.0, 12.0, TWIN_STEPS)
+    sim = BearingSimulator(p, model=model)
+    out = sim.advance(n_steps=TWIN_STEPS, speed_rpm=speed, load_n=load)
+    twin = newmark_reference(ReferenceModel(p, speed_rpm=1000.0, load_n=6.0), model,
+                             TWIN_STEPS, PRODUCTION_DT_S, speed_steps_rpm=speed,
+                             load_steps_n=load)
+    core = np.column_stack([out.x, out.y] + ([out.rho] if model == 'full' else []))
+    err = np.max(np.abs(core - twin), axis=0) / np.ptp(twin, axis=0)
+    print(model, race, 'ramp twin max rel error', err.max())
+    assert err.max() < TWIN_REL_TOL
+    # The cage angle is the integral of the per-step speed (wrapped to [0, 2 pi)).
+    cage_ratio = 0.5 * (1.0 - p.roller_radius_m / p.pitch_radius_m)
+    phi_c = np.cumsum(speed * 2.0 * np.pi / 60.0 * cage_ratio * PRODUCTION_DT_S)
+    np.testing.assert_allclose(np.unwrap(out.theta_cage), phi_c, rtol=0.0, atol=1e-9)
