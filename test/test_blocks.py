@@ -23,7 +23,7 @@ def test_round_trip_through_serialization_is_exact():
 
 
 def test_layout_is_a_packed_little_endian_float64_table():
-    """height 1, width n, point_step 8 C, row_step 8 C n, FLOAT64 fields at 8 i."""
+    """Blocks have height 1, width n, point_step 8 C, row_step 8 C n, FLOAT64 at 8 i."""
     names = force_fields(8)
     msg = BlockEncoder(names, 'bearing').encode(np.zeros((100, len(names))), 0)
     assert (msg.height, msg.width, msg.point_step, msg.row_step) == (1, 100, 80, 8000)

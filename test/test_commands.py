@@ -54,8 +54,8 @@ def test_ramp_down_and_chunking_give_the_same_values():
     chunked = RateLimiter(1500.0, 1000.0, 1e-5)
     chunked.target = 1400.0
     one = whole.ramp(12_000)
-    parts = np.concatenate([np.broadcast_to(chunked.ramp(n), (n,)) for n in (1, 999, 5000,
-                                                                              6000)])
+    chunks = (1, 999, 5000, 6000)
+    parts = np.concatenate([np.broadcast_to(chunked.ramp(n), (n,)) for n in chunks])
     assert np.allclose(one, parts, rtol=0, atol=1e-9)
     assert one[-1] == parts[-1] == 1400.0 and np.all(np.diff(one) <= 0.0)
 
