@@ -3,8 +3,10 @@
 import argparse
 import sys
 
+from .analysis import sweep_cli
 from .core import BearingSimError
 from .offline import cli as offline_cli
+from .recording import report
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -13,6 +15,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      '(Harsha rotor-bearing model): offline runs and analysis.')
     subparsers = parser.add_subparsers(dest='command', required=True)
     offline_cli.add_parsers(subparsers)
+    sweep_cli.add_parser(subparsers)
+    report.add_parser(subparsers)
     return parser
 
 
