@@ -73,3 +73,16 @@ def test_broadband_fraction_separates_lines_from_noise():
     noise = np.random.default_rng(3).standard_normal(t.size)
     assert broadband_fraction(amplitude_spectrum(lines, dt), [20.0, 40.0]) < 0.01
     assert broadband_fraction(amplitude_spectrum(noise, dt), [20.0, 40.0]) > 0.9
+
+
+def test_strobes_per_forcing_period():
+    """Outer waviness: the VC period; inner waviness: the common period of both lobes sets."""
+    from rotor_bearing_sim.analysis.poincare import strobes_per_forcing_period
+    from rotor_bearing_sim.core import BearingParams
+
+    p = BearingParams()  # rho_r / R_p = 5 / 27: f_cage / f_shaft = 11 / 27
+    assert strobes_per_forcing_period(3000.0, p, 'vc') == 1
+    # N_w (f_s - f_c) / (N_b f_c) = 16 / 11 for N_w = N_b = 8.
+    assert strobes_per_forcing_period(3000.0, p.replace(wavy_race='inner'), 'vc') == 11
+    odd = p.replace(wavy_race='inner', roller_radius_m=0.0051234567)
+    assert strobes_per_forcing_period(3000.0, odd, 'vc') == 0

@@ -53,7 +53,7 @@ class Classification:
 def classify_response(section_points: np.ndarray, scales: np.ndarray, strobe_period_s: float,
                       lyapunov_per_s: float = float('nan'),
                       tolerance_rel: float = PERIOD_TOLERANCE_REL,
-                      max_period: int = 16) -> Classification:
+                      max_period: int = 16, strobes_per_period: int = 1) -> Classification:
     """
     Classify a steady-state response from its Poincare section and Lyapunov exponent.
 
@@ -63,9 +63,22 @@ def classify_response(section_points: np.ndarray, scales: np.ndarray, strobe_per
     otherwise the Lyapunov exponent decides (> +LYAPUNOV_ZERO_PER_PERIOD per strobe period:
     'chaotic'; < -LYAPUNOV_ZERO_PER_PERIOD: 'periodic-long'; else 'quasi-periodic'); without
     a Lyapunov exponent the 0-1 test decides (K > ZERO_ONE_CHAOS_K: 'chaotic').
+    strobes_per_period is how many strobes make one period of the whole forcing (e.g. 11 VC
+    periods with an inner-race waviness, see poincare.strobes_per_forcing_period): n is then
+    counted in forcing periods, up to max_period of them. 0 means the forcing is not periodic
+    (incommensurate frequencies): no period-n exists and a stable response is labelled
+    quasi-periodic, as it follows the two-frequency forcing.
     """
     pts = np.asarray(section_points, dtype=float)
-    pr = detect_period(pts, scales, tolerance_rel=tolerance_rel, max_period=max_period)
+    q = int(strobes_per_period)
+    if q > 0:
+        pr = detect_period(pts, scales, tolerance_rel=tolerance_rel,
+                           max_period=max_period * q)
+        if pr.period % q:
+            pr = type(pr)(0, pr.residual, pr.best_n, pr.tolerance_rel, pr.n_points)
+    else:
+        pr = detect_period(pts, scales, tolerance_rel=tolerance_rel, max_period=0)
+    n_forcing = pr.period // q if q > 0 else 0
     lam = float(lyapunov_per_s)
     lam_t = lam * float(strobe_period_s)
     y_col = 2 if pts.shape[1] > 2 else 0
@@ -78,21 +91,25 @@ def classify_response(section_points: np.ndarray, scales: np.ndarray, strobe_per
     k_txt = f'K={k01:.2f}' + ('' if k_ok else ' (few points)')
     lam_txt = ('no Lyapunov' if not np.isfinite(lam)
                else f'lambda={lam:.3g}/s ({lam_t:+.3f}/strobe)')
+    forcing_txt = '' if q == 1 else (
+        f'; forcing period = {q} strobes' if q else '; forcing not periodic')
     if pr.period:
-        label = f'period-{pr.period}'
+        label = f'period-{n_forcing}'
         why = (f'section repeats after {pr.period} strobe(s) within '
-               f'{tolerance_rel:g} of pp (residual {pr.residual:.1e}); {lam_txt}; {k_txt}')
+               f'{tolerance_rel:g} of pp (residual {pr.residual:.1e}){forcing_txt}; '
+               f'{lam_txt}; {k_txt}')
         if np.isfinite(lam) and lam_t > LYAPUNOV_ZERO_PER_PERIOD:
             why += '; CONFLICT: positive Lyapunov exponent'
     elif np.isfinite(lam):
         if lam_t > LYAPUNOV_ZERO_PER_PERIOD:
             label = 'chaotic'
         elif lam_t < -LYAPUNOV_ZERO_PER_PERIOD:
-            label = 'periodic-long'
+            label = 'periodic-long' if q else 'quasi-periodic'
         else:
             label = 'quasi-periodic'
-        why = (f'no repetition up to {max_period} strobes (best n={pr.best_n}, residual '
-               f'{pr.residual:.1e}); {lam_txt}; {k_txt}; D2~{cdim:.2f}')
+        why = (f'no repetition up to {max_period} forcing periods (best n={pr.best_n} strobes, '
+               f'residual {pr.residual:.1e}){forcing_txt}; {lam_txt}; {k_txt}; '
+               f'D2~{cdim:.2f}')
     elif np.isfinite(k01):
         label = 'chaotic' if k01 > ZERO_ONE_CHAOS_K else 'quasi-periodic'
         why = (f'no repetition up to {max_period} strobes; 0-1 test {k_txt} decides '
@@ -100,7 +117,7 @@ def classify_response(section_points: np.ndarray, scales: np.ndarray, strobe_per
     else:
         label = 'quasi-periodic'
         why = f'no repetition up to {max_period} strobes; too few points for other tests'
-    return Classification(label=label, period=pr.period, lyapunov_per_s=lam,
+    return Classification(label=label, period=n_forcing, lyapunov_per_s=lam,
                           lyapunov_per_period=lam_t, k01=k01, k01_reliable=k_ok,
                           correlation_dimension=cdim, period_residual=pr.residual,
                           evidence=why)

@@ -104,6 +104,15 @@ def _mark_lines(ax, f_vc: float, f_shaft: float, f_max: float) -> None:
         ax.axvline(f_shaft, color='tab:green', lw=0.6, ls=':', label='shaft')
 
 
+def _frame_section(ax, u: np.ndarray, v: np.ndarray, span_u: float, span_v: float) -> None:
+    """Keep a section that collapses to a few points readable: frame it at 10 % of the orbit."""
+    ax.ticklabel_format(useOffset=False)
+    for values, span, setter in ((u, span_u, ax.set_xlim), (v, span_v, ax.set_ylim)):
+        if values.size and span > 0.0 and np.ptp(values) < 0.1 * span:
+            centre = 0.5 * (values.max() + values.min())
+            setter(centre - 0.05 * span, centre + 0.05 * span)
+
+
 def plot_detail(result: dict, params, path, title: str = '') -> Path:
     """
     Plot a detail figure of one speed: Poincare maps, spectra, orbit, time history.
@@ -122,6 +131,8 @@ def plot_detail(result: dict, params, path, title: str = '') -> Path:
     for col, (name, pos, vel) in enumerate((('x', 0, 1), ('y', 2, 3))):
         ax = axes[0, col]
         ax.plot(pts[:, pos] * UM, pts[:, vel] * 1e3, '.', ms=2.0, color='k')
+        _frame_section(ax, pts[:, pos] * UM, pts[:, vel] * 1e3,
+                       np.ptp(series[name]) * UM, np.ptp(series['v' + name]) * 1e3)
         ax.set_xlabel(f'{name} (um)')
         ax.set_ylabel(f'd{name}/dt (mm/s)')
         ax.set_title(f'Poincare map ({len(pts)} points, per {result.get("strobe_kind", "VC")} '

@@ -1,8 +1,12 @@
 """Poincare sections by interpolation at exact section times."""
 
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
+
+# Two forcing frequencies whose ratio is p / q with q up to this are taken as commensurate.
+MAX_STROBES_PER_FORCING_PERIOD = 32
 
 
 @dataclass(frozen=True)
@@ -120,3 +124,37 @@ def forcing_period_s(speed_rpm: float, params, kind: str = 'auto',
     if kind == 'shaft':
         return 1.0 / float(geometry.shaft_frequency_hz(speed_rpm)), 'shaft'
     raise ValueError(f"period kind {kind!r} must be 'auto', 'vc', 'shaft' or 'user'")
+
+
+def strobes_per_forcing_period(speed_rpm: float, params, kind: str) -> int:
+    """
+    Return how many strobes make one period of the whole forcing (0: not periodic).
+
+    The roller set repeats every VC period. An inner-race waviness of N_w lobes adds the
+    frequency N_w (f_shaft - f_cage) and an unbalance the shaft frequency; the forcing is then
+    periodic only if the frequency ratio is a fraction p / q (q <= 32), and one period is
+    q strobes of the smaller period. 1 when the strobe period is the forcing period.
+    """
+    from rotor_bearing_sim.core import geometry
+
+    if kind == 'user' or speed_rpm <= 0.0:
+        return 1
+    f_s = geometry.shaft_frequency_hz(speed_rpm)
+    f_c = geometry.cage_frequency_hz(speed_rpm, params)
+    f_strobe = geometry.vc_frequency_hz(speed_rpm, params) if kind == 'vc' else f_s
+    others = []
+    if params.unbalance_force_n > 0.0 and kind == 'vc':
+        others.append(f_s)
+    if kind == 'shaft':
+        others.append(geometry.vc_frequency_hz(speed_rpm, params))
+    if (params.wavy_race == 'inner' and params.waviness_amplitude_m > 0.0
+            and params.waviness_lobes > 0):
+        others.append(params.waviness_lobes * (f_s - f_c))
+    q = 1
+    for f in others:
+        ratio = f / f_strobe
+        frac = Fraction(ratio).limit_denominator(MAX_STROBES_PER_FORCING_PERIOD)
+        if abs(float(frac) - ratio) > 1e-9 * max(1.0, ratio):
+            return 0
+        q = q * frac.denominator // np.gcd(q, frac.denominator)
+    return int(q) if q <= MAX_STROBES_PER_FORCING_PERIOD else 0

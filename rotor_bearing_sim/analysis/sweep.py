@@ -22,7 +22,8 @@ import numpy as np
 from rotor_bearing_sim.analysis.classify import classify_response
 from rotor_bearing_sim.analysis.lyapunov import BearingStepper, largest_lyapunov
 from rotor_bearing_sim.analysis.periodicity import MAX_PERIOD, PERIOD_TOLERANCE_REL
-from rotor_bearing_sim.analysis.poincare import forcing_period_s, poincare_section
+from rotor_bearing_sim.analysis.poincare import (forcing_period_s, poincare_section,
+                                                 strobes_per_forcing_period)
 from rotor_bearing_sim.core import BearingParams, BearingSimulator, DivergenceError, geometry
 
 CSV_COLUMNS = ('speed_rpm', 'pp_x_m', 'pp_y_m', 'period', 'lyapunov_per_s', 'label',
@@ -163,7 +164,9 @@ def run_speed(params_dict: dict, speed_rpm: float, settings_dict: dict,
     pts = sec.points
     scales = np.array([np.ptp(out.x), np.ptp(out.vx), np.ptp(out.y), np.ptp(out.vy)])
     cls = classify_response(pts, scales, period_s, row['lyapunov_per_s'],
-                            tolerance_rel=st.tolerance_rel, max_period=st.max_period)
+                            tolerance_rel=st.tolerance_rel, max_period=st.max_period,
+                            strobes_per_period=strobes_per_forcing_period(speed_rpm, params,
+                                                                          kind))
     row.update(pp_x_m=float(np.ptp(out.x)), pp_y_m=float(np.ptp(out.y)), period=cls.period,
                label=cls.label, lyapunov_per_period=cls.lyapunov_per_period, k01=cls.k01,
                section_points=len(sec), mean_x_m=float(out.x.mean()),
