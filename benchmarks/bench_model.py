@@ -57,10 +57,10 @@ print(json.dumps({'import_s': t1 - t0, 'construct_s': t2 - t1, 'first_advance_s'
 """
 
 
-def _pin_to_one_cpu() -> str:
-    """Pin this process to one CPU (the first allowed) and return a description."""
+def _pin_to_one_cpu(cpu: int = None) -> str:
+    """Pin this process to one CPU (default the first allowed) and return a description."""
     if hasattr(os, 'sched_setaffinity'):
-        cpu = min(os.sched_getaffinity(0))
+        cpu = min(os.sched_getaffinity(0)) if cpu is None else cpu
         os.sched_setaffinity(0, {cpu})
         return f'pinned to CPU {cpu}'
     return 'not pinned (no sched_setaffinity)'
@@ -144,12 +144,14 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=3.0,
                         help='simulated seconds per timed chunk (default 3)')
-    parser.add_argument('--repeats', type=int, default=3, help='timed chunks per figure')
+    parser.add_argument('--repeats', type=int, default=5, help='timed chunks per figure')
+    parser.add_argument('--cpu', type=int, default=None,
+                        help='CPU to pin to (default: the lowest allowed)')
     parser.add_argument('--no-compile', action='store_true',
                         help='skip the cold/warm compile subprocesses')
     args = parser.parse_args(argv)
 
-    pinning = _pin_to_one_cpu()
+    pinning = _pin_to_one_cpu(args.cpu)
     from conftest import load_params
     import numba
     import scipy
@@ -204,11 +206,11 @@ def _print_table(results: dict) -> None:
     """Print the figures as a fixed-width table."""
     m = results['machine']
     print('CPU: %s (%s), numba %s, scipy %s' % (m['cpu'], m['pinning'], m['numba'], m['scipy']))
-    print('%.0f rev/min, dt = %g s, chunks of %g s simulated (median of repeats)'
+    print('%.0f rev/min, dt = %g s, chunks of %g s simulated (median of repeats, best)'
           % (results['speed_rpm'], results['dt_s'], results['chunk_simulated_s']))
-    head = ('%-8s %14s %16s %10s %12s %12s %9s %8s %8s  targets'
-            % ('model', 'steps/s dec=1', 'steps/s dec=100', 'RTF dec=1', 'RTF dec=100',
-               'newton/step', 'scipy x', 'cold s', 'warm s'))
+    head = ('%-8s %14s %12s %16s %10s %12s %12s %9s %8s %8s  targets'
+            % ('model', 'steps/s dec=1', '(best)', 'steps/s dec=100', 'RTF dec=1',
+               'RTF dec=100', 'newton/step', 'scipy x', 'cold s', 'warm s'))
     print(head)
     print('-' * len(head))
     nan = float('nan')
@@ -220,8 +222,8 @@ def _print_table(results: dict) -> None:
         verdict = 'steps/s >= %.0e: %s; scipy >= %.0fx: %s' % (
             t['steps_per_s'], _yes(t['steps_per_s_met']), t['scipy_ratio'],
             _yes(t['scipy_ratio_met']))
-        print('%-8s %14.3e %16.3e %10.1f %12.1f %12.2f %9.0f %8.2f %8.2f  %s' % (
-            model, e['decimate_1']['steps_per_s_median'],
+        print('%-8s %14.3e %12.3e %16.3e %10.1f %12.1f %12.2f %9.0f %8.2f %8.2f  %s' % (
+            model, e['decimate_1']['steps_per_s_median'], e['decimate_1']['steps_per_s_best'],
             e['decimate_100']['steps_per_s_median'], e['real_time_factor_decimate_1'],
             e['real_time_factor_decimate_100'], e['decimate_1']['newton_iterations_per_step'],
             e['scipy_ratio'], cold, warm, verdict))
