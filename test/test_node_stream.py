@@ -73,10 +73,11 @@ def test_sample_count_matches_sim_time(run):
     first = ns_from_stamp(blocks[0].header.stamp)
     end = ns_from_stamp(blocks[-1].header.stamp) + blocks[-1].width * VIB_PERIOD_NS
     assert sum(b.width for b in blocks) * VIB_PERIOD_NS == end - first
-    # The newest sim time (joint_states, /clock: same instants) is just past the last
-    # block: by less than one block plus the filter's look-ahead and a few ticks.
+    # The newest sim time (joint_states, /clock: same instants) is near the last block's
+    # end: within one block plus the filter's look-ahead plus a few ticks (the last
+    # messages of the two topics need not arrive in the order they were published).
     newest = max(ns_from_stamp(m.header.stamp) for m in run['joints'])
-    assert 0 <= newest - end + VIB_PERIOD_NS < (BLOCK_S + 0.002 + 0.03) * 1e9
+    assert abs(newest - end) < (BLOCK_S + 0.002 + 0.03) * 1e9
     clock = [ns_from_stamp(m.clock) for m in run['clock']]
     assert np.all(np.diff(clock) > 0)
     assert np.all(np.array(clock) % 10_000 == 0)        # whole model steps of 10 us

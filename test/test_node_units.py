@@ -106,6 +106,7 @@ def test_tick_monitor_measures_lateness_and_missed_slots():
     assert (monitor.late_ticks, monitor.missed_slots) == (1, 2)
     assert monitor.tick(70 * MS) == 0
     assert monitor.worst_lateness_ns == 27 * MS and monitor.ticks == 5
+    assert monitor.end_period() == 27 * MS and monitor.end_period() == 0
 
 
 def test_block_stream_cuts_decimated_samples_into_blocks():

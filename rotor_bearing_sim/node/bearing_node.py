@@ -113,11 +113,14 @@ class BearingNode(Node):
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._tick_period_ns = round(NS_PER_S / self.opts.tick_rate_hz)
+        # Both schedules are anchored again at the first tick (see _start_schedules).
         start = time.monotonic_ns()
         self._stepper = StepClock(self.model_rate_hz, self.opts.real_time_factor, start)
         self._ticks = TickMonitor(self._tick_period_ns, start,
                                   round(LATE_TICK_FRACTION * self._tick_period_ns))
-        self.create_timer(self._tick_period_ns / NS_PER_S, self._on_tick, clock=steady)
+        self._started = False
+        self._timer = self.create_timer(self._tick_period_ns / NS_PER_S, self._on_tick,
+                                        clock=steady)
         self.create_timer(self.opts.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady)
         self.get_logger().info(
@@ -132,8 +135,25 @@ class BearingNode(Node):
         """Sim time of the latest step, integer ns (steps x dt)."""
         return self.steps * self.dt_ns
 
+    def _start_schedules(self, now_ns: int) -> None:
+        """
+        Start sim time and the tick schedule at the first tick.
+
+        The executor's first pass (building its wait set) delays the first tick by tens of
+        ms; counting from there avoids a burst of catch-up work and late blocks at start.
+        The tick schedule stays the timer's own: its next slot is time_until_next_call away.
+        """
+        self._started = True
+        self._stepper.restart(now_ns, self.steps)
+        next_slot = now_ns + self._timer.time_until_next_call()
+        self._ticks = TickMonitor(self._tick_period_ns, next_slot - self._tick_period_ns,
+                                  self._ticks.late_after_ns)
+
     def _on_tick(self) -> None:
         now = time.monotonic_ns()
+        if not self._started:
+            self._start_schedules(now)
+            return
         self._ticks.tick(now)
         if self.sim.status == 'failed':
             return
@@ -333,7 +353,7 @@ class BearingNode(Node):
                 base[2] + self.sim.nonconverged_steps]
 
     def snapshot(self) -> RunSnapshot:
-        """Return the run's figures now (counters since the start of the node)."""
+        """Return the run's figures now; the period figures run since the previous call."""
         now = time.monotonic_ns()
         due = self._stepper.steps_due(now, self.steps)
         newton_total, newton_max, nonconverged = self._counters()
@@ -346,6 +366,7 @@ class BearingNode(Node):
             tick_period_s=self._tick_period_ns / NS_PER_S, ticks=self._ticks.ticks,
             late_ticks=self._ticks.late_ticks, missed_tick_slots=self._ticks.missed_slots,
             worst_tick_lateness_s=self._ticks.worst_lateness_ns / NS_PER_S,
+            period_worst_tick_lateness_s=self._ticks.end_period() / NS_PER_S,
             late_blocks=self._late_blocks, blocks_published=self._blocks_published,
             newton_iterations_total=newton_total, newton_iterations_max=newton_max,
             nonconverged_steps=nonconverged, contacts=self._contacts,

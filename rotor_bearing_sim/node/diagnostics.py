@@ -32,7 +32,8 @@ class RunSnapshot:
     ticks: int
     late_ticks: int
     missed_tick_slots: int
-    worst_tick_lateness_s: float
+    worst_tick_lateness_s: float       # since the start
+    period_worst_tick_lateness_s: float  # since the previous snapshot
     late_blocks: int
     blocks_published: int
     newton_iterations_total: int
@@ -80,6 +81,7 @@ class DiagnosticsReporter:
             'late_ticks': str(now.late_ticks),
             'missed_tick_slots': str(now.missed_tick_slots),
             'worst_tick_lateness_ms': f'{now.worst_tick_lateness_s * 1e3:.3f}',
+            'period_worst_tick_lateness_ms': f'{now.period_worst_tick_lateness_s * 1e3:.3f}',
             'late_blocks': str(now.late_blocks),
             'blocks_published': str(now.blocks_published),
             'newton_iterations_mean': f'{newton / steps:.3f}' if steps else 'n/a',

@@ -73,12 +73,14 @@ class TickMonitor:
         self.late_ticks = 0
         self.missed_slots = 0
         self.worst_lateness_ns = 0
+        self._period_worst_ns = 0
 
     def tick(self, now_ns: int) -> int:
         """Record a tick at `now_ns`; return its lateness (ns, 0 if early or on time)."""
         lateness = max(0, int(now_ns) - self._next_ns)
         self.ticks += 1
         self.worst_lateness_ns = max(self.worst_lateness_ns, lateness)
+        self._period_worst_ns = max(self._period_worst_ns, lateness)
         if lateness > self.late_after_ns:
             self.late_ticks += 1
         # Slots that passed without a tick are not owed: the next is the first one ahead.
@@ -86,3 +88,8 @@ class TickMonitor:
         self.missed_slots += slots
         self._next_ns += (slots + 1) * self.period_ns
         return lateness
+
+    def end_period(self) -> int:
+        """Return the worst lateness (ns) since the previous call, and start a new period."""
+        worst, self._period_worst_ns = self._period_worst_ns, 0
+        return worst

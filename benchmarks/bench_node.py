@@ -1,0 +1,206 @@
+"""
+Benchmark the bearing node: real time held, CPU share, tick lateness, lost blocks, flat out.
+
+Runs bearing_node in a subprocess (defaults: full model, 20 kHz vibration, 10 kHz forces,
+10 ms blocks) with a subscriber in this process, first at real_time_factor 1 for
+`--duration` s, then flat out (real_time_factor 0) for `--flat-duration` s. Prints a table
+and JSON, and writes the JSON to benchmarks/results/bench_node.json.
+
+    .venv/bin/python benchmarks/bench_node.py [--duration 30] [--flat-duration 10]
+
+CPU share is the node process's utime + stime (/proc/<pid>/stat) over the wall time of the
+measured window, as a fraction of one core. Lost blocks are gaps in the received block
+stamps. Arrival jitter is each block's receive time minus its sim-time due time, less the
+smallest such delay seen.
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import signal
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rotor_bearing_sim.node.blocks import ns_from_stamp
+from sensor_msgs.msg import PointCloud2
+
+DOMAIN_ID = 75
+RESULTS = Path(__file__).resolve().parent / 'results' / 'bench_node.json'
+STARTUP_TIMEOUT_S = 60.0
+WARM_UP_S = 2.0                 # after the first block, before the measured window
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+SAMPLE_PERIOD_NS = {'vibration': 50_000, 'contact_forces': 100_000}   # node defaults
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return utime + stime of process `pid` in seconds (/proc/<pid>/stat)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+class Subscriber:
+    """Receive vibration, contact_forces and /diagnostics; keep stamps and arrival times."""
+
+    def __init__(self, context):
+        """Subscribe on `context` with reliable QoS (as a recorder would)."""
+        self.node = Node('bench_subscriber', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.blocks = {'vibration': [], 'contact_forces': []}
+        self.diags = []
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, store in self.blocks.items():
+            self.node.create_subscription(PointCloud2, topic, self._block_cb(store), qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos)
+
+    @staticmethod
+    def _block_cb(store):
+        def on_block(msg):
+            store.append((time.monotonic_ns(), ns_from_stamp(msg.header.stamp), msg.width))
+        return on_block
+
+    def _on_diag(self, msg):
+        values = {kv.key: kv.value for kv in msg.status[0].values}
+        self.diags.append((time.monotonic_ns(), values, msg.status[0].level))
+
+    def spin_until(self, condition, timeout_s: float) -> bool:
+        """Spin until `condition()` or `timeout_s`; return whether it came true."""
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def reset(self):
+        """Forget what was received so far."""
+        for store in self.blocks.values():
+            store.clear()
+        self.diags.clear()
+
+
+def lost_blocks(received, sample_period_ns: int) -> int:
+    """Return how many blocks are missing between the first and the last received."""
+    lost = 0
+    for (_, stamp, width), (_, next_stamp, _) in zip(received, received[1:]):
+        block_ns = width * sample_period_ns
+        lost += round((next_stamp - stamp - block_ns) / block_ns)
+    return lost
+
+
+def arrival_jitter_ms(received, real_time_factor: float, block_s: float) -> dict:
+    """Return the p99 and max extra delay (ms) of block arrivals over the smallest."""
+    delays = sorted(recv - (stamp + block_s * 1e9) / real_time_factor
+                    for recv, stamp, _ in received)
+    base = delays[0]
+    extra = [(d - base) / 1e6 for d in delays]
+    return {'p99': extra[int(0.99 * (len(extra) - 1))], 'max': extra[-1]}
+
+
+def run_phase(sub, real_time_factor: float, duration_s: float) -> dict:
+    """Run the node at `real_time_factor` and measure a `duration_s` window."""
+    sub.reset()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID))
+    proc = subprocess.Popen([sys.executable, '-m', 'rotor_bearing_sim.node.bearing_node',
+                             '--ros-args', '-p', f'real_time_factor:={real_time_factor}',
+                             '-p', 'diagnostics_period_s:=0.5'], env=env)
+    try:
+        if not sub.spin_until(lambda: sub.blocks['vibration'], STARTUP_TIMEOUT_S):
+            raise RuntimeError('the node published nothing')
+        sub.spin_until(lambda: False, WARM_UP_S)
+        sub.reset()
+        sub.spin_until(lambda: len(sub.diags) > 0, 5.0)
+        cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic_ns()
+        first_diag = sub.diags[-1]
+        sub.spin_until(lambda: False, duration_s)
+        cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic_ns()
+        last_diag = sub.diags[-1]
+    finally:
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(10)
+    wall_s = (last_diag[0] - first_diag[0]) / 1e9
+    sim_s = float(last_diag[1]['sim_time_s']) - float(first_diag[1]['sim_time_s'])
+    vib = sub.blocks['vibration']
+    result = {
+        'real_time_factor_target': real_time_factor,
+        'real_time_factor_achieved': sim_s / wall_s,
+        'cpu_share_of_one_core': (cpu1 - cpu0) / ((wall1 - wall0) / 1e9),
+        'window_s': (wall1 - wall0) / 1e9,
+        'blocks_received': {t: len(b) for t, b in sub.blocks.items()},
+        'blocks_lost': {t: lost_blocks(b, SAMPLE_PERIOD_NS[t]) for t, b in sub.blocks.items()},
+        'late_ticks': int(last_diag[1]['late_ticks']) - int(first_diag[1]['late_ticks']),
+        'missed_tick_slots': (int(last_diag[1]['missed_tick_slots'])
+                              - int(first_diag[1]['missed_tick_slots'])),
+        'worst_tick_lateness_ms': max(float(d[1]['period_worst_tick_lateness_ms'])
+                                      for d in sub.diags[sub.diags.index(first_diag) + 1:]),
+        'worst_tick_lateness_ms_since_start': float(last_diag[1]['worst_tick_lateness_ms']),
+        'late_blocks': int(last_diag[1]['late_blocks']) - int(first_diag[1]['late_blocks']),
+        'newton_iterations_mean': last_diag[1]['newton_iterations_mean'],
+        'warnings': sum(1 for _, _, level in sub.diags if level != b'\x00'),
+        'node_exit_code': code,
+    }
+    if real_time_factor > 0.0 and vib:
+        result['arrival_jitter_ms'] = arrival_jitter_ms(vib, real_time_factor, 0.01)
+    return result
+
+
+def main(argv=None) -> int:
+    """Run both phases; print the table and JSON; write benchmarks/results/bench_node.json."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=30.0,
+                        help='real-time window, s (default 30)')
+    parser.add_argument('--flat-duration', type=float, default=10.0,
+                        help='flat-out window, s (default 10)')
+    args = parser.parse_args(argv)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    sub = Subscriber(context)
+    try:
+        real_time = run_phase(sub, 1.0, args.duration)
+        flat_out = run_phase(sub, 0.0, args.flat_duration)
+    finally:
+        sub.node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    report = {'benchmark': 'bench_node', 'machine': {'cpus': os.cpu_count(),
+                                                     'python': platform.python_version(),
+                                                     'processor': platform.processor()},
+              'real_time': real_time, 'flat_out': flat_out}
+    rows = [
+        ('real-time factor achieved (target 1)', f'{real_time["real_time_factor_achieved"]:.4f}'),
+        ('CPU share of one core, real time', f'{100 * real_time["cpu_share_of_one_core"]:.1f} %'),
+        ('worst tick lateness in window (since start)',
+         f'{real_time["worst_tick_lateness_ms"]:.2f} '
+         f'({real_time["worst_tick_lateness_ms_since_start"]:.2f}) ms'),
+        ('late ticks / missed slots in window',
+         f'{real_time["late_ticks"]} / {real_time["missed_tick_slots"]}'),
+        ('late blocks (node)', str(real_time['late_blocks'])),
+        ('blocks lost at subscriber (vib, forces)',
+         '{vibration}, {contact_forces}'.format(**real_time['blocks_lost'])),
+        ('arrival jitter p99 / max', '{p99:.2f} / {max:.2f} ms'.format(
+            **real_time.get('arrival_jitter_ms', {'p99': float('nan'), 'max': float('nan')}))),
+        ('flat out: real-time factor', f'{flat_out["real_time_factor_achieved"]:.2f}'),
+        ('flat out: CPU share of one core', f'{100 * flat_out["cpu_share_of_one_core"]:.1f} %'),
+        ('flat out: blocks lost (vib, forces)',
+         '{vibration}, {contact_forces}'.format(**flat_out['blocks_lost'])),
+    ]
+    width = max(len(name) for name, _ in rows)
+    print(f'bearing_node, {args.duration:g} s real time + {args.flat_duration:g} s flat out')
+    for name, value in rows:
+        print(f'  {name:<{width}}  {value}')
+    text = json.dumps(report, indent=2)
+    print(text)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(text + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
