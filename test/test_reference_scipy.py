@@ -201,3 +201,34 @@ def test_speed_and_load_ramp_matches_newmark_twin(params, model, race):
     cage_ratio = 0.5 * (1.0 - p.roller_radius_m / p.pitch_radius_m)
     phi_c = np.cumsum(speed * 2.0 * np.pi / 60.0 * cage_ratio * PRODUCTION_DT_S)
     np.testing.assert_allclose(np.unwrap(out.theta_cage), phi_c, rtol=0.0, atol=1e-9)
+
+
+# With N_w = Nb (the paper's 8 and 8) every roller sees the same waviness phase, so a slip in
+# the per-roller phase of the waviness would not show; these variants break that symmetry
+# and switch the unbalance force on.
+VARIANTS = [
+    {'n_rollers': 9, 'waviness_lobes': 5, 'wavy_race': 'outer', 'unbalance_force_n': 5.0},
+    {'n_rollers': 8, 'waviness_lobes': 3, 'wavy_race': 'inner', 'unbalance_force_n': 2.0},
+    {'n_rollers': 12, 'waviness_lobes': 13, 'wavy_race': 'inner', 'unbalance_force_n': 0.0},
+]
+
+
+VARIANT_KEYS = ('n_rollers', 'waviness_lobes', 'wavy_race', 'unbalance_force_n')
+
+
+def _variant_id(variant):
+    return '-'.join(f'{key.split("_")[0]}{variant[key]}' for key in VARIANT_KEYS)
+
+
+@pytest.mark.parametrize('variant', VARIANTS, ids=_variant_id)
+@pytest.mark.parametrize('model', ['reduced', 'full'])
+def test_variants_match_newmark_twin(params, model, variant):
+    """Other Nb, N_w != Nb and an unbalance force: the core equals the independent twin."""
+    p = params.replace(dt_s=PRODUCTION_DT_S, speed_rpm=SPEED_RPM, **variant)
+    out, _ = run_core(p, model, TWIN_STEPS * PRODUCTION_DT_S, SPEED_RPM)
+    twin = newmark_reference(ReferenceModel(p, speed_rpm=SPEED_RPM), model, TWIN_STEPS,
+                             PRODUCTION_DT_S)
+    core = np.column_stack([out.x, out.y] + ([out.rho] if model == 'full' else []))
+    err = np.max(np.abs(core - twin), axis=0) / np.ptp(twin, axis=0)
+    print(model, variant, 'twin max rel error', err.max())
+    assert err.max() < TWIN_REL_TOL
