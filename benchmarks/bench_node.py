@@ -40,6 +40,12 @@ CLK_TCK = os.sysconf('SC_CLK_TCK')
 SAMPLE_PERIOD_NS = {'vibration': 50_000, 'contact_forces': 100_000}   # node defaults
 
 
+def system_busy() -> tuple:
+    """Return (busy, total) jiffies of all CPUs from /proc/stat (idle and iowait not busy)."""
+    values = [int(v) for v in Path('/proc/stat').read_text().split('\n')[0].split()[1:]]
+    return sum(values) - values[3] - values[4], sum(values)
+
+
 def cpu_seconds(pid: int) -> float:
     """Return utime + stime of process `pid` in seconds (/proc/<pid>/stat)."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -118,10 +124,12 @@ def run_phase(sub, real_time_factor: float, duration_s: float) -> dict:
         sub.spin_until(lambda: False, WARM_UP_S)
         sub.reset()
         sub.spin_until(lambda: len(sub.diags) > 0, 5.0)
-        cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic_ns()
+        cpu0, wall0, sys0 = cpu_seconds(proc.pid), time.monotonic_ns(), system_busy()
+        load0 = float(Path('/proc/loadavg').read_text().split()[0])
         first_diag = sub.diags[-1]
         sub.spin_until(lambda: False, duration_s)
-        cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic_ns()
+        cpu1, wall1, sys1 = cpu_seconds(proc.pid), time.monotonic_ns(), system_busy()
+        load1 = float(Path('/proc/loadavg').read_text().split()[0])
         last_diag = sub.diags[-1]
     finally:
         proc.send_signal(signal.SIGINT)
@@ -146,6 +154,9 @@ def run_phase(sub, real_time_factor: float, duration_s: float) -> dict:
         'newton_iterations_mean': last_diag[1]['newton_iterations_mean'],
         'warnings': sum(1 for _, _, level in sub.diags if level != b'\x00'),
         'node_exit_code': code,
+        # How busy the whole machine was: other work competes for the same cores.
+        'machine_busy_share': (sys1[0] - sys0[0]) / (sys1[1] - sys0[1]),
+        'load_average_1min': [load0, load1],
     }
     if real_time_factor > 0.0 and vib:
         result['arrival_jitter_ms'] = arrival_jitter_ms(vib, real_time_factor, 0.01)
@@ -190,6 +201,9 @@ def main(argv=None) -> int:
         ('flat out: CPU share of one core', f'{100 * flat_out["cpu_share_of_one_core"]:.1f} %'),
         ('flat out: blocks lost (vib, forces)',
          '{vibration}, {contact_forces}'.format(**flat_out['blocks_lost'])),
+        ('machine busy (all cores), real time / flat out',
+         f'{100 * real_time["machine_busy_share"]:.0f} % / '
+         f'{100 * flat_out["machine_busy_share"]:.0f} %'),
     ]
     width = max(len(name) for name, _ in rows)
     print(f'bearing_node, {args.duration:g} s real time + {args.flat_duration:g} s flat out')

@@ -197,3 +197,27 @@ def test_speed_ramp_script_drives_the_node(rig):
         ramp.stop()
     d = _wait_diag(rig, lambda d: float(d['speed_actual_rpm']) == 1200.0)
     assert float(d['speed_target_rpm']) == 1200.0
+
+
+def test_divergence_is_an_error_the_node_keeps_serving_and_reset_recovers(rig):
+    """A diverging model: ERROR with the reason, stepping stops, parameters and reset work."""
+    result = rig['probe'].set_parameters('/bearing', {'unbalance_force_n': 1e8})
+    assert result[0].successful, result[0].reason
+    d = _wait_diag(rig, lambda d: d['_level'] == b'\x02')
+    assert 'model diverged' in d['_message'] and 'half a roller radius' in d['_message']
+    n_diags = len(rig['diags'])
+    stopped_at = float(d['sim_time_s'])
+    d = _wait_diag(rig, lambda d: len(rig['diags']) >= n_diags + 3)
+    assert d['_level'] == b'\x02' and float(d['sim_time_s']) == stopped_at
+    result = rig['probe'].set_parameters('/bearing', {'unbalance_force_n': 0.0})
+    assert result[0].successful, result[0].reason
+    client = rig['probe'].node.create_client(Trigger, '/bearing/reset')
+    response = rig['probe'].call(client, Trigger.Request())
+    assert response is not None and response.success
+    d = _wait_diag(rig, lambda d: float(d['sim_time_s']) > stopped_at + 0.5)
+    assert d['_level'] != b'\x02'
+    n_blocks = len(rig['vib'])
+    assert rig['probe'].wait_for(lambda: len(rig['vib']) > n_blocks + 20, 5.0)
+    stamps = np.array([ns_from_stamp(b.header.stamp) for b in rig['vib']])
+    assert np.all(np.diff(stamps) > 0) and np.all(stamps % VIB_PERIOD_NS == 0)
+    _assert_no_gap(rig['vib'][n_blocks:])            # the new stream is continuous again

@@ -285,8 +285,11 @@ class BearingNode(Node):
         Restore the model's initial state, initial speed and load.
 
         Sim time runs on and the streams go on without a gap: they show the jump to the
-        initial state (through the anti-aliasing filter, as a sensor would).
+        initial state (through the anti-aliasing filter, as a sensor would). After a
+        divergence the streams, which ended with the failure, start anew instead.
         """
+        if self.sim.status == 'failed':
+            self._start_streams()
         self._counter_base = self._counters()
         self.sim.reset()
         self.speed.limiter.reset(self.params.speed_rpm)
