@@ -42,7 +42,7 @@ FINE_DT_S = 1e-6
 #   full    outer:   x 5.0e-2 y 3.0e-2 rho 1.2e-1     x 8.6e-4 y 4.8e-4 rho 2.0e-3
 #   reduced inner:   x 1.1e-1 y 6.8e-2                x 7.0e-4 y 6.6e-4
 # The error falls ~50-100x from dt = 1e-5 to 1e-6 (second order): it is Newmark's
-# truncation error, not a model difference (the Newmark twin below agrees to 1e-10 at
+# truncation error, not a model difference (the Newmark twin below agrees to <= 6e-9 at
 # dt = 1e-5). At the production step it is large because the initial impact excites the
 # ~2 kHz shaft and ~14 kHz roller contact modes, which 100 kHz resolves with 50 and 7 steps
 # per period; the phase error accumulates over the bouncing transient.
@@ -56,9 +56,9 @@ FINE_DT_S = 1e-6
 REL_TOL = 0.01
 PRODUCTION_REL_TOL = 0.3
 WRONG_STIFFNESS_SCALE = 1.2
-# Newmark twin: 5 ms at the production step; measured agreement 1e-13 (reduced) to 1e-9
-# (full, no waviness) of p-p, limited by the Newton tolerances. Bound 1e-7; a 1 % stiffness
-# error shows up at ~1e-2 (checked).
+# Newmark twin: 5 ms at the production step; measured agreement 1e-14..3e-13 (reduced) and
+# 5e-11..6.4e-9 (full; worst with Nb = 12) of p-p, limited by the Newton tolerances. Bound
+# 1e-7; a 1 % stiffness error shows up at 8e-2 (asserted > 1e-4).
 TWIN_STEPS = 500
 TWIN_REL_TOL = 1e-7
 # None: the project's configured waviness.
