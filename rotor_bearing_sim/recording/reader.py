@@ -88,14 +88,44 @@ class _PointCloudLayout:
     rows: int
 
 
+class _ByteBuffer:
+    """A growable byte buffer in numpy memory (large numpy allocations get huge pages)."""
+
+    def __init__(self, capacity: int = 1 << 20):
+        self._array = np.empty(capacity, dtype=np.uint8)
+        self.size = 0
+
+    def reserve(self, capacity: int) -> None:
+        """Make room for capacity bytes in all (one allocation when known up front)."""
+        if capacity > len(self._array):
+            grown = np.empty(capacity, dtype=np.uint8)
+            grown[:self.size] = self._array[:self.size]
+            self._array = grown
+
+    def append(self, data) -> None:
+        """Append bytes (any buffer)."""
+        piece = np.frombuffer(data, dtype=np.uint8)
+        end = self.size + len(piece)
+        if end > len(self._array):
+            grown = np.empty(max(end, 2 * len(self._array)), dtype=np.uint8)
+            grown[:self.size] = self._array[:self.size]
+            self._array = grown
+        self._array[self.size:end] = piece
+        self.size = end
+
+    def view(self) -> np.ndarray:
+        """Return the bytes written so far (a view)."""
+        return self._array[:self.size]
+
+
 @dataclass
 class _TopicData:
     """Per-topic accumulation while scanning."""
 
     layout: Optional[_PointCloudLayout] = None
-    parts: List[np.ndarray] = field(default_factory=list)      # structured rows per chunk
-    stamps_ns: List[np.ndarray] = field(default_factory=list)  # block stamps per chunk
-    rows: List[np.ndarray] = field(default_factory=list)       # rows per block per chunk
+    data: _ByteBuffer = field(default_factory=_ByteBuffer)  # all rows, as in the payloads
+    stamps: bytearray = field(default_factory=bytearray)    # (sec int32, nanosec uint32)
+    rows: List[int] = field(default_factory=list)           # rows per block
     log_times: List[int] = field(default_factory=list)
     payloads: List[bytes] = field(default_factory=list)        # non-PointCloud2 messages
 
@@ -201,6 +231,7 @@ class _Scan:
 
     def __init__(self, path: str):
         self.path = path
+        self.channel_message_counts: Dict[int, int] = {}  # from the summary, if any
         self.complete = False
         self.problem = ''
         self.bytes_read = 0
@@ -208,10 +239,14 @@ class _Scan:
         self.chunks = 0
 
     def records(self):
-        """Yield (opcode, memoryview of the record body); OP_CHUNK_END after each chunk."""
+        """
+        Yield (opcode, memoryview of the record body); OP_CHUNK_END after each chunk.
+
+        The file is streamed record by record through one reused buffer.
+        """
         try:
             size = os.path.getsize(self.path)
-            stream = open(self.path, 'rb')
+            stream = open(self.path, 'rb', buffering=0)
         except OSError as error:
             raise RecordingReadError(self.path, error.strerror or str(error)) from None
         self.file_size = size
@@ -219,43 +254,66 @@ class _Scan:
             if size < len(MAGIC):
                 raise RecordingReadError(
                     self.path, 'file is empty or too short (%d bytes)' % size)
-            data = stream.read()
-        if data[:8] != MAGIC:
-            raise RecordingReadError(self.path, 'not an MCAP file (bad magic bytes)')
-        view = memoryview(data)
-        decompressor = zstandard.ZstdDecompressor()
-        pos = 8
-        while pos < size:
-            if pos + 9 > size:
-                self.problem = 'file ends inside a record header at byte %d' % pos
-                break
-            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
-            body, end = pos + 9, pos + 9 + length
-            if end > size:
-                self.problem = 'last record (opcode 0x%02x) cut at byte %d of %d' % (
-                    opcode, size, end)
-                break
-            try:
-                if opcode == OP_CHUNK:
-                    records = _decompress_chunk(view, body, end, decompressor)
-                    inner = list(_iter_records(records))  # whole chunk checked first
-                    self.chunks += 1
-                    for item in inner:
-                        yield item
-                    yield OP_CHUNK_END, None
-                elif opcode == OP_FOOTER:
-                    self.complete = end + 8 <= size and bytes(view[end:end + 8]) == MAGIC
-                    pos = end + 8
-                    break
-                else:
-                    yield opcode, view[body:end]
-            except (ValueError, struct.error, zstandard.ZstdError) as error:
-                self.problem = 'record at byte %d is corrupt (%s)' % (pos, error)
-                break
-            pos = end
-        self.bytes_read = min(pos, size)
+            if stream.read(8) != MAGIC:
+                raise RecordingReadError(self.path, 'not an MCAP file (bad magic bytes)')
+            self.channel_message_counts = _summary_message_counts(stream, size)
+            stream.seek(8)
+            yield from self._stream_records(stream, size)
         if self.problem:
             self.complete = False
+
+    def _stream_records(self, stream, size: int):
+        """Yield the records, each chunk's records followed by OP_CHUNK_END."""
+        for opcode, payload in self._read_items(stream, size):
+            if opcode == OP_CHUNK:
+                self.chunks += 1
+                yield from payload
+                yield OP_CHUNK_END, None
+            else:
+                yield opcode, payload
+
+    def _read_items(self, stream, size: int):
+        """Yield (opcode, body) per top-level record, a chunk as its checked record list."""
+        decompressor = zstandard.ZstdDecompressor()
+        buffer = bytearray(1 << 16)
+        head = bytearray(9)
+        pos = 8
+        try:
+            while pos < size:
+                if pos + 9 > size or stream.readinto(head) != 9:
+                    self.problem = 'file ends inside a record header at byte %d' % pos
+                    break
+                opcode, length = _RECORD_HEAD.unpack_from(head, 0)
+                end = pos + 9 + length
+                if end > size:
+                    self.problem = 'last record (opcode 0x%02x) cut at byte %d of %d' % (
+                        opcode, size, end)
+                    break
+                if length > len(buffer):
+                    buffer = bytearray(max(length, 2 * len(buffer)))
+                body = memoryview(buffer)[:length]
+                if stream.readinto(body) != length:
+                    self.problem = 'file ends inside a record at byte %d' % pos
+                    break
+                try:
+                    if opcode == OP_CHUNK:
+                        records = _decompress_chunk(body, 0, length, decompressor)
+                        item = (OP_CHUNK, list(_iter_records(records)))
+                    elif opcode == OP_FOOTER:
+                        self.complete = end + 8 <= size and stream.read(8) == MAGIC
+                        pos = end + 8
+                        break
+                    else:
+                        item = (opcode, memoryview(bytes(body)))  # the buffer is reused
+                except (ValueError, struct.error, zstandard.ZstdError) as error:
+                    self.problem = 'record at byte %d is corrupt (%s)' % (pos, error)
+                    break
+                pos = end
+                yield item
+        except OSError as error:
+            self.problem = 'read error at byte %d (%s)' % (pos, error)
+        finally:
+            self.bytes_read = min(pos, size)
 
     def recovery(self, messages: int) -> 'Recovery':
         """Return the Recovery summary of the pass."""
@@ -263,6 +321,38 @@ class _Scan:
                         file_size=self.file_size, chunks=self.chunks, messages=messages,
                         problem=self.problem or ('' if self.complete else
                                                  'no footer (recording not finished)'))
+
+
+def _summary_message_counts(stream, size: int) -> Dict[int, int]:
+    """Return the per-channel message counts of a finished file's Statistics, else {}."""
+    try:
+        footer = size - 8 - 29
+        if footer < 8:
+            return {}
+        stream.seek(footer)
+        tail = stream.read(37)
+        if tail[29:] != MAGIC or tail[0] != OP_FOOTER:
+            return {}
+        summary_start = _U64.unpack_from(tail, 9)[0]
+        if not 8 < summary_start < footer:
+            return {}
+        stream.seek(summary_start)
+        view = memoryview(stream.read(footer - summary_start))
+        pos = 0
+        while pos + 9 <= len(view):
+            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+            if opcode == 0x0B:  # Statistics
+                body = pos + 9 + 8 + 2 + 4 * 4 + 16
+                n = _U32.unpack_from(view, body)[0]
+                counts = {}
+                for entry in range(body + 4, body + 4 + n, 10):
+                    channel_id, count = struct.unpack_from('<HQ', view, entry)
+                    counts[channel_id] = count
+                return counts
+            pos += 9 + length
+    except (struct.error, OSError, IndexError):
+        pass
+    return {}
 
 
 def _decompress_chunk(view, body: int, end: int, decompressor):
@@ -318,6 +408,21 @@ def _parse_channel(view, schemas) -> 'Channel':
     return Channel(channel_id, topic, schema_name, encoding, metadata)
 
 
+def _uniform_base(dtype: np.dtype) -> Optional[np.dtype]:
+    """Return the common scalar type of a packed structured dtype, or None."""
+    bases = {dtype.fields[name][0] for name in dtype.names}
+    if len(bases) != 1:
+        return None
+    base = bases.pop()
+    if base.shape or base.kind not in 'fiu':
+        return None
+    offsets = [dtype.fields[name][1] for name in dtype.names]
+    if offsets != [i * base.itemsize for i in range(len(offsets))] or \
+            dtype.itemsize != base.itemsize * len(offsets):
+        return None
+    return base
+
+
 class Recording:
     """A recording read into memory: channels, metadata, per-topic arrays."""
 
@@ -330,10 +435,14 @@ class Recording:
         self.metadata: List[Tuple[str, Dict[str, str]]] = []
         self._data: Dict[int, _TopicData] = {}
         self._tables: Dict[str, Dict[str, np.ndarray]] = {}
+        self._rows: Dict[str, Tuple[np.ndarray, Tuple[str, ...]]] = {}
         scan = _Scan(path)
+        self._expected_counts = scan.channel_message_counts
         batches: Dict[int, List] = {}
         try:
             for opcode, view in scan.records():
+                if self._expected_counts is not scan.channel_message_counts:
+                    self._expected_counts = scan.channel_message_counts
                 if opcode == OP_MESSAGE:
                     channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, 0)
                     batches.setdefault(channel_id, []).append((log_time, view[22:]))
@@ -384,6 +493,8 @@ class Recording:
         layout = data.layout
         if layout is None:
             layout = data.layout = _layout_of(messages[0][1])
+            expected = self._expected_counts.get(channel_id, 0)
+            data.data.reserve(expected * layout.data_length)
         same, odd = [], []
         for log_time, payload in messages:
             data.log_times.append(log_time)
@@ -413,11 +524,10 @@ class Recording:
 
     @staticmethod
     def _append_batch(data: _TopicData, layout, slices, stamps, rows) -> None:
-        joined = b''.join(slices)
-        data.parts.append(np.frombuffer(joined, dtype=layout.dtype))
-        stamp = np.frombuffer(stamps, dtype=[('sec', '<i4'), ('nsec', '<u4')])
-        data.stamps_ns.append(stamp['sec'].astype(np.int64) * 1_000_000_000 + stamp['nsec'])
-        data.rows.append(np.asarray(rows, dtype=np.int64))
+        for piece in slices:
+            data.data.append(piece)
+        data.stamps += stamps
+        data.rows.extend(rows)
 
     # -- access --------------------------------------------------------------------------
     @property
@@ -473,7 +583,8 @@ class Recording:
 
         Adds 'stamp_s' (the block stamp of every row, s) and, when a field 't' exists
         (seconds after the stamp), replaces 't' by the absolute time in s. A field with count
-        > 1 is an (n, count) array.
+        > 1 is an (n, count) array. When all fields have one numeric type and are packed (our
+        blocks), the columns are strided views of one row-major (n, C) array (no transpose).
         """
         channel = self.channel(topic)
         if channel.topic in self._tables:
@@ -482,21 +593,27 @@ class Recording:
             raise KeyError("topic '%s' is %s, not %s" % (
                 topic, channel.schema_name, POINTCLOUD2))
         data = self._data.get(channel.channel_id)
-        if data is None or not data.parts:
+        if data is None or data.layout is None or not data.rows:
             return {}
-        total = sum(len(part) for part in data.parts)
-        dtype = data.parts[0].dtype
+        dtype = data.layout.dtype
+        uniform = _uniform_base(dtype)
         out = {}
-        for name in dtype.names:
-            sub = dtype.fields[name][0]
-            column = np.empty((total,) + sub.shape, dtype=sub.base.newbyteorder('='))
-            start = 0
-            for part in data.parts:  # one copy, part by part, straight into the result
-                column[start:start + len(part)] = part[name]
-                start += len(part)
-            out[name] = column
-        stamps_s = np.concatenate(data.stamps_ns) * 1e-9
-        out['stamp_s'] = np.repeat(stamps_s, np.concatenate(data.rows))
+        if uniform is not None:
+            # Packed columns of one type: the rows as read, columns are views into them.
+            rows = data.data.view().view(uniform).reshape(-1, len(dtype.names))
+            if not uniform.isnative:
+                rows = rows.astype(uniform.newbyteorder('='))
+            for i, name in enumerate(dtype.names):
+                out[name] = rows[:, i]
+            self._rows[channel.topic] = (rows, dtype.names)
+        else:
+            table = data.data.view().view(dtype)
+            for name in dtype.names:
+                sub = dtype.fields[name][0]
+                out[name] = table[name].astype(sub.base.newbyteorder('='))
+        stamp = np.frombuffer(data.stamps, dtype=[('sec', '<i4'), ('nsec', '<u4')])
+        stamps_s = (stamp['sec'].astype(np.int64) * 1_000_000_000 + stamp['nsec']) * 1e-9
+        out['stamp_s'] = np.repeat(stamps_s, np.asarray(data.rows, dtype=np.int64))
         if 't' in out:
             out['t'] += out['stamp_s']
         self._tables[channel.topic] = out
@@ -539,9 +656,15 @@ class Recording:
                 groups.setdefault(match.group(1), []).append((int(match.group(2)), values))
             else:
                 out[name] = values
+        rows, names = self._rows.get(self.channel(topic).topic, (None, ()))
         for prefix, columns in groups.items():
             columns.sort(key=lambda item: item[0])
-            out[prefix] = np.stack([c for _, c in columns], axis=1)
+            wanted = ['%s_%d' % (prefix, i) for i, _ in columns]
+            first = names.index(wanted[0]) if wanted[0] in names else -1
+            if first >= 0 and tuple(names[first:first + len(wanted)]) == tuple(wanted):
+                out[prefix] = rows[:, first:first + len(wanted)]  # a view, no copy
+            else:
+                out[prefix] = np.stack([c for _, c in columns], axis=1)
         return out
 
     def _run_records(self) -> List[Dict[str, str]]:

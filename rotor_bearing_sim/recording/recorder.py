@@ -81,13 +81,16 @@ class Recorder:
     def __init__(self, path: str, topics: Dict[str, Tuple[object, Optional[QoSProfile]]],
                  parameters_provider: Callable[[], Dict], version: str,
                  on_error: Optional[Callable[[str], None]] = None,
-                 chunk_period_s: float = CHUNK_PERIOD_S, fsync: bool = True):
+                 chunk_period_s: float = CHUNK_PERIOD_S, fsync: bool = True,
+                 background: bool = True):
         self.path = path
         self._topics = dict(topics)
         self._parameters_provider = parameters_provider
         self._version = version
         self._on_error = on_error
         self._chunk_period_s = float(chunk_period_s)
+        self._background = background
+        self._deadline = 0.0
         self._writer = Ros2McapWriter(path, library='rotor_bearing_sim/%s' % version,
                                       fsync=fsync)
         self._channel_ids: Dict[str, int] = {}
@@ -112,11 +115,16 @@ class Recorder:
             self._register(topic, msg_type, qos)
         self._writer.add_metadata(RUN_METADATA_NAME, self._run_metadata(complete=False))
         self.running = True
-        self._thread = threading.Thread(target=self._run, name='mcap_recorder', daemon=True)
-        self._thread.start()
+        self._deadline = time.monotonic() + self._chunk_period_s
+        if self._background:
+            self._thread = threading.Thread(target=self._run, name='mcap_recorder',
+                                            daemon=True)
+            self._thread.start()
 
     def _register(self, topic: str, msg_type, qos) -> int:
         type_name = msg_type if isinstance(msg_type, str) else type_name_of(msg_type)
+        if isinstance(msg_type, type):  # load the type support now, not on the first tick
+            serialize_message(msg_type())
         channel_id = self._writer.add_channel(topic, type_name, qos_yaml(qos))
         self._channel_ids[topic] = channel_id
         return channel_id
@@ -136,15 +144,20 @@ class Recorder:
         """Serialize a message and queue it (cheap; called from the simulation loop)."""
         if not self.running:
             return
-        self._queue.put((topic, serialize_message(msg), int(sim_time_ns), msg))
+        self._put((topic, serialize_message(msg), int(sim_time_ns), msg))
+
+    def _put(self, item) -> None:
         self.messages_queued += 1
+        if self._background:
+            self._queue.put(item)
+        else:  # in the caller: append, and close the chunk (zstd) here when due
+            self._write(item)
 
     def record_serialized(self, topic: str, data: bytes, sim_time_ns: int) -> None:
         """Queue an already serialized (CDR) message of a registered topic."""
         if not self.running:
             return
-        self._queue.put((topic, data, int(sim_time_ns), None))
-        self.messages_queued += 1
+        self._put((topic, data, int(sim_time_ns), None))
 
     def record_command(self, topic: str, msg, sim_time_ns: int) -> None:
         """Record a command when it takes effect: as a message and in the command history."""
@@ -164,32 +177,35 @@ class Recorder:
 
     def _run(self) -> None:
         """Writer thread: append queued messages, close a chunk at least every period."""
-        deadline = time.monotonic() + self._chunk_period_s
         while True:
-            timeout = max(0.0, deadline - time.monotonic())
+            timeout = max(0.0, self._deadline - time.monotonic())
             try:
                 item = self._queue.get(timeout=timeout)
             except queue.Empty:
                 item = None
             if item is _STOP:
                 return
-            if self.error is not None:
-                continue  # drain after a failure
-            try:
-                if item is not None:
-                    topic, data, t_ns, msg = item
-                    channel_id = self._channel_ids.get(topic)
-                    if channel_id is None:
-                        channel_id = self._register(topic, msg, None)
-                    self._writer.add_message(channel_id, data, t_ns)
-                    self.messages_written += 1
-                if time.monotonic() >= deadline:
-                    self._writer.close_chunk()
-                    deadline = time.monotonic() + self._chunk_period_s
-            except (RecordingIOError, OSError) as error:
-                self._fail(error)
-            except Exception as error:  # e.g. an unknown message type: stop, say why
-                self._fail(RuntimeError("recording '%s' stopped: %s" % (self.path, error)))
+            self._write(item)
+
+    def _write(self, item) -> None:
+        """Append one queued message (None: none) and close the chunk when it is due."""
+        if self.error is not None:
+            return  # drain after a failure
+        try:
+            if item is not None:
+                topic, data, t_ns, msg = item
+                channel_id = self._channel_ids.get(topic)
+                if channel_id is None:
+                    channel_id = self._register(topic, msg, None)
+                self._writer.add_message(channel_id, data, t_ns)
+                self.messages_written += 1
+            if time.monotonic() >= self._deadline:
+                self._writer.close_chunk()
+                self._deadline = time.monotonic() + self._chunk_period_s
+        except (RecordingIOError, OSError) as error:
+            self._fail(error)
+        except Exception as error:  # e.g. an unknown message type: stop, say why
+            self._fail(RuntimeError("recording '%s' stopped: %s" % (self.path, error)))
 
     @property
     def bytes_written(self) -> int:
@@ -211,7 +227,7 @@ class Recorder:
         if self._thread is not None:
             self._queue.put(_STOP)
             self._thread.join()
-        if self.error is not None or not was_running and self._thread is None:
+        if self.error is not None or not was_running:
             self._writer.abort()
             return
         try:
