@@ -163,12 +163,18 @@ def write_report(mcap_path: str, png_path: str) -> Dict:
     ax_spec.legend(loc='upper left')
 
     ax_speed = fig.add_subplot(grid[1, 0])
+    if 'commands' in speed_source:
+        t_speed = np.append(t_speed, vib['t'][-1])
+        speed_rpm = np.append(speed_rpm, speed_rpm[-1])
     ax_speed.plot(t_speed, speed_rpm, color='tab:blue', drawstyle='steps-post'
                   if 'commands' in speed_source else 'default')
     ax_speed.set_xlabel('sim time, s')
     ax_speed.set_ylabel('speed, rev/min', color='tab:blue')
     ax_speed.set_title('speed (%s) and load' % speed_source)
     if load is not None:
+        if 'commands' in load[2]:  # hold the last commanded value to the end of the run
+            load = (np.append(load[0], vib['t'][-1]), np.append(load[1], load[1][-1]),
+                    load[2])
         ax_load = ax_speed.twinx()
         ax_load.plot(load[0], load[1], color='tab:red',
                      drawstyle='steps-post' if 'commands' in load[2] else 'default')
