@@ -141,7 +141,11 @@ def write_report(mcap_path: str, png_path: str) -> Dict:
     t_speed, speed_rpm, speed_source = speed_history(rec)
     load = load_history(rec)
     centres, freqs, power_db, fs = _spectrogram(vib['t'], vib['ay'])
-    speed_at = np.interp(centres, t_speed, speed_rpm)
+    if 'commands' in speed_source:  # a command holds until the next one
+        index = np.clip(np.searchsorted(t_speed, centres, side='right') - 1, 0, None)
+        speed_at = speed_rpm[index]
+    else:
+        speed_at = np.interp(centres, t_speed, speed_rpm)
     vc_hz = np.array([geometry.vc_frequency_hz(s, params) for s in speed_at])
 
     fig = plt.figure(figsize=(13, 9), constrained_layout=True)
