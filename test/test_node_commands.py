@@ -221,3 +221,18 @@ def test_divergence_is_an_error_the_node_keeps_serving_and_reset_recovers(rig):
     stamps = np.array([ns_from_stamp(b.header.stamp) for b in rig['vib']])
     assert np.all(np.diff(stamps) > 0) and np.all(stamps % VIB_PERIOD_NS == 0)
     _assert_no_gap(rig['vib'][n_blocks:])            # the new stream is continuous again
+
+
+def test_output_rate_change_starts_a_stream_at_the_new_rate(rig):
+    """output_rate_hz 50 kHz at runtime: new blocks of 500 samples, 20 us apart, on grid."""
+    n_blocks = len(rig['vib'])
+    result = rig['probe'].set_parameters('/bearing', {'output_rate_hz': 50_000})
+    assert result[0].successful, result[0].reason
+    assert rig['probe'].wait_for(lambda: sum(b.width == 500 for b in rig['vib']) >= 10, 10.0)
+    new = [b for b in rig['vib'][n_blocks:] if b.width == 500]
+    times = np.concatenate([block_sample_times_ns(b) for b in new])
+    assert np.all(np.diff(times) == 20_000)
+    assert times[0] % 20_000 == 0
+    old = [b for b in rig['vib'][n_blocks:] if b.width != 500]
+    assert all(ns_from_stamp(b.header.stamp) < times[0] for b in old)
+    assert sum(b.width < 200 for b in old) <= 1        # the old stream's short last block

@@ -38,13 +38,14 @@ def test_two_rigs_without_crosstalk():
         assert probe.wait_for(lambda: len(joints['rig2']) > n_rig2 + 20, 5.0)
         assert all(m.velocity[0] == pytest.approx(geometry.rpm_to_rad_s(SPEEDS['rig2']))
                    for m in joints['rig2'])
-        names = {'/rig1/bearing', '/rig2/bearing'}
-        assert probe.wait_for(lambda: names <= {m.status[0].name for m in diags}, 5.0)
-        latest = {}
-        for m in diags:
-            latest[m.status[0].name] = diagnostics_values(m)
-        assert float(latest['/rig1/bearing']['speed_target_rpm']) == 1200.0
-        assert float(latest['/rig2/bearing']['speed_target_rpm']) == SPEEDS['rig2']
+        def latest():
+            return {m.status[0].name: diagnostics_values(m) for m in diags}
+
+        # Each node reports under its own name; rig1's status follows its command.
+        assert probe.wait_for(lambda: float(latest().get('/rig1/bearing', {}).get(
+            'speed_target_rpm', 0.0)) == 1200.0, 5.0)
+        assert probe.wait_for(lambda: '/rig2/bearing' in latest(), 5.0)
+        assert float(latest()['/rig2/bearing']['speed_target_rpm']) == SPEEDS['rig2']
     finally:
         codes = [n.stop() for n in nodes]
         for n in nodes:
