@@ -38,6 +38,7 @@ def test_two_rigs_without_crosstalk():
         assert probe.wait_for(lambda: len(joints['rig2']) > n_rig2 + 20, 5.0)
         assert all(m.velocity[0] == pytest.approx(geometry.rpm_to_rad_s(SPEEDS['rig2']))
                    for m in joints['rig2'])
+
         def latest():
             return {m.status[0].name: diagnostics_values(m) for m in diags}
 
