@@ -298,3 +298,24 @@ def test_full_disk_stops_recording_file_stays_readable(tmp_path):
     n = rec.message_count('/bearing/vibration')
     assert 0 < n < 400
     assert len(rec.vibration()['t']) == 200 * n
+
+
+def test_blocks_of_other_widths_are_decoded(tmp_path):
+    """A shorter block (a flush at reset) in the stream is decoded on its own, in order."""
+    path = tmp_path / 'widths.mcap'
+    recorder = Recorder(str(path), {'/v': (PointCloud2, QoSProfile(depth=10))}, dict, '0')
+    recorder.start()
+    tables = []
+    for k in range(6):
+        msg, stamp_ns, table = block_message(VIBRATION_FIELDS, VIBRATION_RATE_HZ, k)
+        if k == 3:  # keep 57 rows only
+            table = table[:57]
+            msg.width, msg.row_step = 57, 57 * msg.point_step
+            msg.data = table.astype('<f8').tobytes()
+        recorder.record('/v', msg, stamp_ns)
+        tables.append((stamp_ns, table))
+    recorder.stop()
+    v = open_recording(path).vibration('/v')
+    t, table = _expected(tables)
+    np.testing.assert_array_equal(v['t'], t)
+    np.testing.assert_array_equal(v['vx'], table[:, 3])

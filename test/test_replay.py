@@ -141,14 +141,22 @@ def test_start_offset_and_topics(recording, listener):
     assert listener.count(FORCES) == 0 and listener.count(CMD) == 0
 
 
-def test_loop_until_sigterm(recording, listener):
-    """--loop plays the file again and again; SIGTERM ends it with exit code 0."""
-    expected = [p for _, _, p in _recorded(recording, [VIB])]
-    proc = _replay(recording, '--rate', '8', '--loop', '--topics', VIB)
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
+def test_loop_recorded_qos_and_signals(recording, listener, sig):
+    """--loop plays again and again with the recorded QoS; SIGINT/SIGTERM exit 0."""
+    expected = _recorded(recording, [VIB])
+    expected = [p for _, _, p in expected]
+    proc = _replay(recording, '--rate', '8', '--loop')
     try:
         assert wait_for(lambda: listener.count(VIB) >= 2 * len(expected) + 5, 20.0)
+        offered = {t: listener.node.get_publishers_info_by_topic(t) for t in (VIB, FORCES)}
     finally:
-        assert stop_process(proc, signal.SIGTERM) == 0
+        code = stop_process(proc, sig)
+        _, err = proc.communicate()
+    assert code == 0 and 'Traceback' not in err, err
+    assert offered[VIB][0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    assert offered[FORCES][0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    # (history depth is not visible through discovery: DDS does not announce it)
     got = _received(listener, VIB)
     assert got[:len(expected)] == expected
     assert got[len(expected):2 * len(expected)] == expected
@@ -195,19 +203,23 @@ def test_unreadable_file_one_line_error(tmp_path, content):
 
 
 def test_plays_foreign_ros2_mcap(tmp_path):
-    """A file written by mcap-ros2-support (std_msgs/String, no QoS metadata) plays."""
+    """A file by mcap-ros2-support (no QoS metadata, one type not installed) plays the rest."""
     path = tmp_path / 'foreign.mcap'
     with open(path, 'wb') as stream:
         writer = Ros2Writer(stream)
         schema = writer.register_msgdef('std_msgs/msg/String', 'string data\n')
+        unknown = writer.register_msgdef('no_such_msgs/msg/Thing', 'int32 value\n')
         for i in range(20):
             writer.write_message('/chatter', schema, {'data': 'hello %d' % i},
+                                 log_time=i * 10_000_000, publish_time=i * 10_000_000)
+            writer.write_message('/thing', unknown, {'value': i},
                                  log_time=i * 10_000_000, publish_time=i * 10_000_000)
         writer.finish()
     node = Listener(DOMAIN_ID, {'/chatter': (String, QoSProfile(depth=100))})
     try:
         code, _, err = _finish(_replay(path, '--rate', '4'))
         assert code == 0, err
+        assert "skipping topic '/thing'" in err and 'no_such_msgs/msg/Thing' in err
         assert wait_for(lambda: node.count('/chatter') >= 20, 10.0)
         expected = ['hello %d' % i for i in range(20)]
         assert [m.data for m in node.messages('/chatter')] == expected

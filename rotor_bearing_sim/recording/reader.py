@@ -495,35 +495,41 @@ class Recording:
             layout = data.layout = _layout_of(messages[0][1])
             expected = self._expected_counts.get(channel_id, 0)
             data.data.reserve(expected * layout.data_length)
-        same, odd = [], []
-        for log_time, payload in messages:
-            data.log_times.append(log_time)
-            (same if len(payload) == layout.total_length else odd).append(payload)
-        if same:
-            # Stamp and header of every block in one array: rows whose significant header
-            # bytes differ from the first block's are decoded on their own.
-            heads = np.frombuffer(b''.join([p[4:layout.data_start] for p in same]),
-                                  dtype=np.uint8).reshape(len(same), layout.data_start - 4)
-            differs = ((heads[:, 8:] & layout.mask) != layout.prefix).any(axis=1)
-            if differs.any():
-                odd.extend(p for p, d in zip(same, differs) if d)
-                same = [p for p, d in zip(same, differs) if not d]
-                heads = heads[~differs]
-            if same:
-                start, stop = layout.data_start, layout.data_start + layout.data_length
-                self._append_batch(data, layout, [p[start:stop] for p in same],
-                                   np.ascontiguousarray(heads[:, :8]).tobytes(),
-                                   np.full(len(same), layout.rows))
-        for payload in odd:  # a block whose header differs: decode it on its own
-            other = _layout_of(payload)
-            if other.dtype != layout.dtype:
-                raise ValueError('PointCloud2 fields changed within topic %s' % channel.topic)
-            self._append_batch(data, other, [payload[other.data_start:other.data_start +
-                                                     other.data_length]],
-                               bytes(payload[4:12]), [other.rows])
+        payloads = [payload for _, payload in messages]
+        data.log_times.extend(log_time for log_time, _ in messages)
+        regular = np.fromiter((len(p) == layout.total_length for p in payloads), dtype=bool,
+                              count=len(payloads))
+        candidates = np.flatnonzero(regular)
+        if len(candidates):
+            # Stamp and header of every regular-sized block in one array: blocks whose
+            # significant header bytes differ from the first block's are decoded alone.
+            heads = np.frombuffer(b''.join([payloads[i][4:layout.data_start]
+                                            for i in candidates]), dtype=np.uint8)
+            heads = heads.reshape(len(candidates), layout.data_start - 4)
+            regular[candidates] = ~((heads[:, 8:] & layout.mask) != layout.prefix).any(axis=1)
+            stamps = np.ascontiguousarray(heads[:, :8])
+            stamp_row = np.full(len(payloads), -1)
+            stamp_row[candidates] = np.arange(len(candidates))
+        # runs of regular blocks are batched; the others decoded one by one, in order
+        edges = np.flatnonzero(np.diff(regular.astype(np.int8))) + 1
+        start, stop = layout.data_start, layout.data_start + layout.data_length
+        for run in np.split(np.arange(len(payloads)), edges):
+            if regular[run[0]]:
+                self._append_batch(data, [payloads[i][start:stop] for i in run],
+                                   stamps[stamp_row[run]].tobytes(),
+                                   np.full(len(run), layout.rows))
+                continue
+            for i in run:
+                other = _layout_of(payloads[i])
+                if other.dtype != layout.dtype:
+                    raise ValueError('PointCloud2 fields changed within topic %s'
+                                     % channel.topic)
+                self._append_batch(data, [payloads[i][other.data_start:other.data_start +
+                                                      other.data_length]],
+                                   bytes(payloads[i][4:12]), [other.rows])
 
     @staticmethod
-    def _append_batch(data: _TopicData, layout, slices, stamps, rows) -> None:
+    def _append_batch(data: _TopicData, slices, stamps, rows) -> None:
         for piece in slices:
             data.data.append(piece)
         data.stamps += stamps
