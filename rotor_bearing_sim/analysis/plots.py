@@ -66,9 +66,9 @@ def plot_response(rows: Sequence[dict], path, title: str = '',
         lab.bar(np.nan, 0, color=label_colour(name), label=name)
     if bands:
         for i, (lo, hi, text) in enumerate(bands):
-            lab.axvspan(lo - 25.0, hi + 25.0, ymin=0.0, ymax=0.45,
+            lab.axvspan(lo - 25.0, hi + 25.0, ymin=0.05, ymax=0.45,
                         color='0.85' if i % 2 else '0.65')
-            lab.text(0.5 * (lo + hi), 0.5, text, ha='center', va='center', fontsize=6,
+            lab.text(0.5 * (lo + hi), 0.45, text, ha='center', va='center', fontsize=7,
                      rotation=90)
     lab.set_ylim(0.0, 2.0)
     lab.set_yticks([0.5, 1.5], ['Table 2', 'ours'] if bands else ['', 'ours'])

@@ -46,6 +46,9 @@ TABLE2 = (
     (10030.0, 10300.0, 'chaotic', 'chaotic'),
     (10350.0, math.inf, 'periodic (10350 onwards)', 'periodic'),
 )
+# Short band names for the figure strip, in TABLE2 order.
+TABLE2_SHORT = ('stable P1', 'P1 unstable', 'chaos dev.', 'chaotic', 'periodic', 'chaotic',
+                'decr.', 'mixed', 'intermitt.', 'chaotic', 'periodic')
 # Which of our labels agree with each category (see RULES_TEXT).
 RULES_TEXT = {
     'period-1': 'our label is period-1',
@@ -54,7 +57,7 @@ RULES_TEXT = {
     'transition': 'anything but period-1 (chaotic, quasi-periodic, periodic-long or '
                   'period-n with n >= 2)',
     'chaotic': 'our label is chaotic (positive largest Lyapunov exponent)',
-    'periodic': 'our label is period-n (any n)',
+    'periodic': 'our label is period-n (any n) or periodic-long',
     'mixed': 'neither period-1 nor chaotic: period-n with n >= 2, quasi-periodic or '
              'periodic-long',
 }
@@ -206,8 +209,8 @@ def run_model(params: BearingParams, model: str, out_dir: Path, fig_dir: Path,
     reused = len(before & wanted)
     figs = {}
     tag = model
-    bands = [(lo, hi if math.isfinite(hi) else SPEEDS[1], words)
-             for lo, hi, words, _ in TABLE2]
+    bands = [(lo, hi if math.isfinite(hi) else SPEEDS[1], short)
+             for (lo, hi, _, _), short in zip(TABLE2, TABLE2_SHORT)]
     bands[0] = (SPEEDS[0], bands[0][1], bands[0][2])
     if rows and figures:
         figs['response'] = plots.plot_response(
@@ -266,9 +269,13 @@ def render(summaries: list, variants: list, params: BearingParams, doc_path: Pat
         lines.append(
             f'- {s["model"]} model: {len(s["rows"])} speeds, transient {st.transient_s:g} s, '
             f'record {st.record_s:g} s, Lyapunov twin over the record (renormalized every '
-            f'{st.lyapunov_interval_steps} steps); {s["reused"]} rows were read from an '
-            f'existing csv, the rest computed now in {s["wall_s"]:.0f} s wall '
-            f'({s["cpu_s"]:.0f} s of worker time in all rows).')
+            f'{st.lyapunov_interval_steps} steps); '
+            + ('all rows read from the csv of an earlier run of this script'
+               if s['reused'] >= len(s['rows']) else
+               f'{s["reused"]} rows read from an earlier csv, the rest computed in this run '
+               f'in {s["wall_s"]:.0f} s wall')
+            + f'; {s["cpu_s"]:.0f} s of worker time over all rows '
+            f'(`docs/reproduction/{s["model"]}/sweep.csv`).')
     lines += [
         '- Step: dt <= 1e-5 s chosen per speed so that one VC period is an integer number of '
         'steps; the Poincare section is strobed once per VC period (balanced rotor) by '
@@ -283,8 +290,8 @@ def render(summaries: list, variants: list, params: BearingParams, doc_path: Pat
               "Each of our speeds inside a Table 2 band is compared with the band's nature; "
               f'the band agrees when at least {BAND_AGREE:.0%} of its speeds agree, partly '
               f'when at least {BAND_PARTLY:.0%}, else disagrees. Speeds in the gaps of '
-              'Table 2 (e.g. 1950 > s > 1900, 2250-2300, 5650, 6900-6950, 8250-8450) are '
-              'not judged. Rules per nature:', '']
+              'Table 2 (2250-2300, 5650, 6900-6950 and 8250-8450 on this grid) are not '
+              'judged. Rules per nature:', '']
     for cat, text in RULES_TEXT.items():
         lines.append(f'- {cat}: {text}.')
     lines.append('')
@@ -332,13 +339,76 @@ def render(summaries: list, variants: list, params: BearingParams, doc_path: Pat
             good, total = speed_agreement(rows)
             lines.append(f'| {name} | {model} | {good} of {total} ({good / max(total, 1):.0%}) '
                          f'| {_label_summary(r["label"] for r in rows)} |')
+        lines += ['', 'Verdict per band and variant (A agree, P partly, D disagree):', '']
+        header = [b['band'] for b in compare_bands(variants[0][2])]
+        lines += ['| variant | model | ' + ' | '.join(header) + ' |',
+                  '|---|---|' + '---|' * len(header)]
+        for name, model, rows in variants:
+            marks = {b['band']: b['verdict'][0].upper() for b in compare_bands(rows)}
+            lines.append(f'| {name} | {model} | '
+                         + ' | '.join(marks.get(h, '-') for h in header) + ' |')
+        lines += ['', 'With the inner race wavy the forcing repeats only every q VC periods: '
+                  'the inner lobe-passing frequency over the VC frequency is (R_p + rho_r) / '
+                  '(R_p - rho_r) = 16/11 for the 5 mm roller, so q = 11, and period-n is '
+                  'counted in forcing periods of 11 strobes.', '']
+    lines += ['## Summary', '']
+    verdicts = {s['model']: {b['band']: (b['paper'], b['verdict'])
+                             for b in compare_bands(s['rows'])} for s in summaries}
+    if verdicts:
+        bands = list(next(iter(verdicts.values())))
+        for verdict in ('agree', 'partly', 'disagree'):
+            hits = [f'{b} ({next(iter(verdicts.values()))[b][0]})' for b in bands
+                    if all(v.get(b, ('', ''))[1] == verdict for v in verdicts.values())]
+            lines.append(f'- Bands that {verdict if verdict != "partly" else "partly agree"} '
+                         f'in {"both models" if len(verdicts) > 1 else "this model"}: '
+                         + (', '.join(hits) if hits else 'none') + '.')
         lines.append('')
+    lines += observations(summaries)
     lines += ['## Reading the comparison', '', DISCUSSION, '']
     return '\n'.join(lines)
 
 
-DISCUSSION = """
-\
+def observations(summaries: list) -> list:
+    """Return Markdown bullets of findings computed from the rows (no hand-written numbers)."""
+    lines = ['Findings, computed from the rows:', '']
+    for s in summaries:
+        rows = s['rows']
+        model = s['model']
+        early = [r for r in rows if 780.0 <= r['speed_rpm'] <= 2200.0]
+        if early:
+            p1 = [r for r in early if r['label'] == 'period-1']
+            lam = max(r['lyapunov_per_period'] for r in early)
+            lines.append(
+                f'- {model}: in 780-2200 rev/min {len(p1)} of {len(early)} speeds are '
+                f'period-1 and the largest lambda*T there is {lam:+.2f} per strobe: the '
+                'period-1 orbit that the paper calls unstable (period doubling, then chaos '
+                'from 1950) is stable at those speeds in our model. A period-1 response at '
+                'the VC strobe has '
+                'spectral lines at the VC frequency and its harmonics only, which is what the '
+                "paper's Fig. 6 shows at 1500 rev/min: the spectra agree, the stability "
+                'does not.')
+        chaotic = [r['speed_rpm'] for r in rows if r['label'] == 'chaotic']
+        if chaotic:
+            lines.append(f'- {model}: the first chaotic speed is {min(chaotic):.0f} rev/min '
+                         '(paper: chaos developing from 1950, chaotic from 2350).')
+        mid = [r for r in rows if 5700.0 <= r['speed_rpm'] <= 6885.0]
+        if mid:
+            n_ch = sum(r['label'] == 'chaotic' for r in mid)
+            lines.append(f'- {model}: in the periodic window 5700-6885 of the paper, {n_ch} of '
+                         f'{len(mid)} of our speeds are chaotic.')
+        judged = [r for r in rows if r['label'] == 'chaotic' or r['label'].startswith('per')]
+        agree01 = [r for r in judged if np.isfinite(r['k01'])
+                   and (r['k01'] > 0.5) == (r['label'] == 'chaotic')]
+        if judged:
+            lines.append(f'- {model}: the 0-1 test (K > 0.5 for chaos) agrees with the '
+                         f'Lyapunov-based label at {len(agree01)} of {len(judged)} chaotic or '
+                         'periodic speeds (it has only a few hundred strobed samples per '
+                         'speed, fewer than it needs at low speed).')
+    lines.append('')
+    return lines
+
+
+DISCUSSION = """\
 - The comparison is with words, not numbers: Table 2 names the nature of the response by
   speed band and Fig. 5 shows only shapes. Agreement band by band is what can honestly be
   checked; exact band edges cannot be expected (the paper leaves roller radius, roller damping

@@ -6,7 +6,6 @@ runnable as `python -m rotor_bearing_sim.analysis.sweep_cli`.
 """
 
 import argparse
-import os
 from pathlib import Path
 import sys
 from typing import Optional
@@ -190,5 +189,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    os.environ.setdefault('MPLBACKEND', 'Agg')
     sys.exit(main())
