@@ -158,6 +158,9 @@ def run_phase(sub, real_time_factor: float, duration_s: float) -> dict:
         'machine_busy_share': (sys1[0] - sys0[0]) / (sys1[1] - sys0[1]),
         'load_average_1min': [load0, load1],
     }
+    # Independent of how much CPU other work left us: the factor one free core would give.
+    result['sim_s_per_cpu_s'] = result['real_time_factor_achieved'] / result[
+        'cpu_share_of_one_core']
     if real_time_factor > 0.0 and vib:
         result['arrival_jitter_ms'] = arrival_jitter_ms(vib, real_time_factor, 0.01)
     return result
@@ -199,6 +202,7 @@ def main(argv=None) -> int:
             **real_time.get('arrival_jitter_ms', {'p99': float('nan'), 'max': float('nan')}))),
         ('flat out: real-time factor', f'{flat_out["real_time_factor_achieved"]:.2f}'),
         ('flat out: CPU share of one core', f'{100 * flat_out["cpu_share_of_one_core"]:.1f} %'),
+        ('flat out: sim s per CPU s of the node', f'{flat_out["sim_s_per_cpu_s"]:.2f}'),
         ('flat out: blocks lost (vib, forces)',
          '{vibration}, {contact_forces}'.format(**flat_out['blocks_lost'])),
         ('machine busy (all cores), real time / flat out',
