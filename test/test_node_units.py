@@ -2,6 +2,7 @@
 
 from dataclasses import fields
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from rotor_bearing_sim.node.speed_ramp import (build_parser, linear, load_points
                                                profile_from_args, SpeedProfile, steps)
 from rotor_bearing_sim.node.streams import BlockStream
 from rotor_bearing_sim.node.timing import StepClock, TickMonitor
+import yaml
 
 MS = 1_000_000
 
@@ -175,3 +177,14 @@ def test_command_line_and_yaml_profiles(tmp_path):
     path.write_text('speed: 3\n')
     with pytest.raises(ValueError, match='must hold a list'):
         load_points(str(path))
+
+
+def test_config_bearing_yaml_holds_every_parameter_at_its_default():
+    """config/bearing.yaml: the standard form, every declared parameter, the defaults."""
+    data = yaml.safe_load(Path('config/bearing.yaml').read_text())
+    values = data['bearing']['ros__parameters']
+    assert set(values) == P.SPEC_NAMES
+    for spec in P.ALL_SPECS:
+        assert values[spec.name] == spec.default, spec.name
+        assert type(values[spec.name]) is type(spec.default), spec.name   # ROS types
+    assert P.build(values) == P.build({s.name: s.default for s in P.ALL_SPECS})

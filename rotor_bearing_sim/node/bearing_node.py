@@ -221,23 +221,20 @@ class BearingNode(Node):
         self._start_streams()
 
     def _publish_blocks(self, vib_blocks, force_blocks) -> None:
+        """Publish blocks of both streams as tables: t first, then the stream's columns."""
         now = time.monotonic_ns()
-        for first_step, rows in vib_blocks:
-            table = np.empty((rows.shape[0], rows.shape[1] + 1))
-            table[:, 0] = self._relative_times(rows.shape[0], self._vib_stream.factor)
-            table[:, 1:] = rows
-            self._publish_block(self._pub_vibration, self._vib_encoder, table, first_step,
-                                self._vib_stream.factor, now)
-        for first_step, rows in force_blocks:
-            table = np.empty((rows.shape[0], rows.shape[1] + 1))
-            table[:, 0] = self._relative_times(rows.shape[0], self._force_stream.factor)
-            table[:, 1] = rows[:, -1]
-            table[:, 2:] = rows[:, :-1]
-            self._publish_block(self._pub_forces, self._force_encoder, table, first_step,
-                                self._force_stream.factor, now)
-
-    def _relative_times(self, n: int, factor: int) -> np.ndarray:
-        return np.arange(n) * (factor * self.dt_ns / NS_PER_S)
+        nb = self.params.n_rollers
+        for blocks, stream, pub, encoder, columns in (
+                (vib_blocks, self._vib_stream, self._pub_vibration, self._vib_encoder,
+                 slice(None)),
+                # the force stream holds q_1..q_Nb, cage_angle; the table shows the angle first
+                (force_blocks, self._force_stream, self._pub_forces, self._force_encoder,
+                 [nb] + list(range(nb)))):
+            for first_step, rows in blocks:
+                table = np.empty((rows.shape[0], rows.shape[1] + 1))
+                table[:, 0] = np.arange(rows.shape[0]) * (stream.factor * self.dt_ns / NS_PER_S)
+                table[:, 1:] = rows[:, columns]
+                self._publish_block(pub, encoder, table, first_step, stream.factor, now)
 
     def _publish_block(self, pub, encoder: BlockEncoder, table: np.ndarray, first_step: int,
                        factor: int, now_ns: int) -> None:
