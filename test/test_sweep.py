@@ -116,14 +116,17 @@ def test_process_pool_gives_the_serial_rows(params, serial_rows, tmp_path):
 
 
 def test_dask_local_cluster_gives_the_serial_rows(params, serial_rows, tmp_path):
-    """A distributed.LocalCluster (threads) runs the same pure function to the same rows."""
+    """A distributed.LocalCluster, given by its address as --dask does, gives the same rows."""
     distributed = pytest.importorskip('distributed')
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:
+        rows = run_sweep(params, SPEEDS, SETTINGS, tmp_path, dask=cluster.scheduler_address,
+                         progress=False)
         with distributed.Client(cluster) as client:
-            rows = run_sweep(params, SPEEDS, SETTINGS, tmp_path, dask=client,
-                             progress=False)
+            again = run_sweep(params, SPEEDS, SETTINGS, tmp_path / 'client', dask=client,
+                              progress=False)
     assert same(rows, serial_rows[0])
+    assert same(again, serial_rows[0])
 
 
 def test_continuation_starts_each_speed_from_the_previous_state(params, tmp_path):
