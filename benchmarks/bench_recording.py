@@ -13,7 +13,10 @@ Benchmark the recording: CPU share of one core at default rates, MB/s, reader sp
    A sample is one value of one signal at one instant (t excluded): a vibration row carries 6,
    a force row 1 + Nb.
 
-Targets: recording <= 10 % of one core; reader >= 20 million samples/s.
+Targets: recording <= 10 % of one core; reader >= 20 million samples/s. The reader runs in
+fresh processes (cold memory: on this VM first-touch page faults of the ~1.2 GB of columns
+are a large share of the load time); best and median of READ_REPEATS runs are reported, with
+the machine's load average, since other jobs share the 2 cores.
 Run: .venv/bin/python benchmarks/bench_recording.py [--quick]
 """
 
@@ -21,6 +24,7 @@ import argparse
 import json
 import os
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,6 +35,7 @@ from rotor_bearing_sim import __version__
 from rotor_bearing_sim.core import BearingParams, BearingSimulator, geometry
 
 RECORD_S = 60
+READ_REPEATS = 3  # the reader runs in fresh processes; best and median reported
 PACED_S = 5  # real-time paced run: per-tick latency of record(), with and without thread
 READ_S = 600
 TICK_S = 0.01
@@ -194,24 +199,39 @@ def write_long_file(ticks, path: str, seconds: int) -> int:
     return os.path.getsize(path)
 
 
-def bench_read(path: str, nb: int) -> dict:
-    """Load a long file: time, rows and samples per second."""
-    from rotor_bearing_sim.recording.reader import open_recording
-    t0 = time.perf_counter()
-    rec = open_recording(path)
-    t1 = time.perf_counter()
-    vib = rec.vibration()
-    forces = rec.contact_forces()
-    t2 = time.perf_counter()
-    rows_v, rows_f = len(vib['t']), len(forces['t'])
-    samples = rows_v * 6 + rows_f * (1 + nb)
-    assert forces['q'].shape == (rows_f, nb)
-    assert np.all(np.diff(vib['t']) > 0)
-    seconds = t2 - t0
-    return {'file_bytes': os.path.getsize(path), 'recorded_s': float(vib['t'][-1] - vib['t'][0]),
-            'load_s': seconds, 'scan_s': t1 - t0, 'columns_s': t2 - t1,
-            'vibration_rows': rows_v, 'force_rows': rows_f, 'samples': samples,
-            'samples_per_s': samples / seconds, 'rows_per_s': (rows_v + rows_f) / seconds}
+READ_SCRIPT = r"""
+import json, sys, time
+import numpy as np
+from rotor_bearing_sim.recording.reader import open_recording
+t0 = time.perf_counter()
+rec = open_recording(sys.argv[1])
+t1 = time.perf_counter()
+vib = rec.vibration()
+forces = rec.contact_forces()
+t2 = time.perf_counter()
+assert forces['q'].shape == (len(forces['t']), int(sys.argv[2]))
+assert np.all(np.diff(vib['t']) > 0)
+print(json.dumps({'load_s': t2 - t0, 'scan_s': t1 - t0, 'columns_s': t2 - t1,
+                  'vibration_rows': len(vib['t']), 'force_rows': len(forces['t']),
+                  'recorded_s': float(vib['t'][-1] - vib['t'][0])}))
+"""
+
+
+def bench_read(path: str, nb: int, repeats: int) -> dict:
+    """Load a long file in fresh processes (cold memory): time, rows, samples per second."""
+    runs = []
+    for _ in range(repeats):
+        out = subprocess.run([sys.executable, '-c', READ_SCRIPT, path, str(nb)],
+                             capture_output=True, text=True, check=True)
+        runs.append(json.loads(out.stdout))
+    loads = sorted(r['load_s'] for r in runs)
+    best = min(runs, key=lambda r: r['load_s'])
+    samples = best['vibration_rows'] * 6 + best['force_rows'] * (1 + nb)
+    return dict(best, file_bytes=os.path.getsize(path), repeats=repeats,
+                load_s_all=[r['load_s'] for r in runs], load_s_median=loads[len(loads) // 2],
+                samples=samples, samples_per_s=samples / best['load_s'],
+                samples_per_s_median=samples / loads[len(loads) // 2],
+                rows_per_s=(best['vibration_rows'] + best['force_rows']) / best['load_s'])
 
 
 def main(argv=None) -> int:
@@ -232,15 +252,16 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         write_long_file(ticks, long_path, read_s)
         write_s = time.perf_counter() - t0
-        read = bench_read(long_path, nb)
+        read = bench_read(long_path, nb, READ_REPEATS)
     rec.pop('path')
     results = {
         'version': __version__, 'python': sys.version.split()[0], 'cpus': os.cpu_count(),
+        'load_average_1_5_15_min_at_end': list(os.getloadavg()),
         'traffic_generation_s': gen_s, 'record': rec, 'paced': paced,
         'long_file_write_s': write_s, 'read': read,
         'targets': {'record_cpu_share_max': 0.10, 'reader_samples_per_s_min': 20e6},
         'targets_met': {'record': rec['cpu_share_of_one_core'] <= 0.10,
-                        'read': read['samples_per_s'] >= 20e6},
+                        'read_median': read['samples_per_s_median'] >= 20e6},
     }
     rows = [
         ('recorded traffic', '%d s at default rates, %d messages' % (
@@ -259,10 +280,14 @@ def main(argv=None) -> int:
         ('written', '%.3f MB/s of recorded time (zstd ratio %.3f)'
          % (rec['mb_per_s_written'], rec['compression_ratio'])),
         ('reader file', '%.0f s, %.1f MB' % (read['recorded_s'], read['file_bytes'] / 1e6)),
-        ('reader load', '%.2f s (scan %.2f s, columns %.2f s)'
-         % (read['load_s'], read['scan_s'], read['columns_s'])),
-        ('reader speed', '%.1f M samples/s (target >= 20), %.1f M rows/s'
-         % (read['samples_per_s'] / 1e6, read['rows_per_s'] / 1e6)),
+        ('reader load (fresh process)', 'best of %d %.2f s (scan %.2f s, columns %.2f s), '
+         'median %.2f s' % (read['repeats'], read['load_s'], read['scan_s'], read['columns_s'],
+                            read['load_s_median'])),
+        ('reader speed', 'best %.1f M samples/s, median %.1f (target >= 20); %.1f M rows/s'
+         % (read['samples_per_s'] / 1e6, read['samples_per_s_median'] / 1e6,
+            read['rows_per_s'] / 1e6)),
+        ('machine load average', '%.2f %.2f %.2f (1, 5, 15 min; %d CPUs)'
+         % (os.getloadavg() + (os.cpu_count(),))),
     ]
     width = max(len(r[0]) for r in rows)
     print('bench_recording (%d CPUs)' % os.cpu_count())
