@@ -66,11 +66,11 @@ BAND_PARTLY = 1.0 / 3.0
 
 # Variants of the paper's unknowns, all physically reasonable (see the doc).
 VARIANTS = (
-    ('baseline', {}),
-    ('roller radius 4 mm', {'roller_radius_m': 0.004}),
-    ('roller radius 6 mm', {'roller_radius_m': 0.006}),
-    ('inner race wavy', {'wavy_race': 'inner'}),
-    ('roller damping 32 N s/m', {'roller_damping_n_s_per_m': 32.0}),
+    ('roller radius 4 mm', {'roller_radius_m': 0.004}, {}),
+    ('roller radius 6 mm', {'roller_radius_m': 0.006}, {}),
+    ('inner race wavy', {'wavy_race': 'inner'}, {}),
+    ('roller damping 32 N s/m', {'roller_damping_n_s_per_m': 32.0}, {}),
+    ('continuation up-sweep', {}, {'continuation': True}),
 )
 
 
@@ -331,7 +331,10 @@ def render(summaries: list, variants: list, params: BearingParams, doc_path: Pat
                   'is wavy. The baseline keeps the values of `config/harsha2005.yaml`; the '
                   'variants below change one unknown each, within physically reasonable values '
                   '(roller radius 4-6 mm for a 27 mm pitch radius and 8 mm length; roller '
-                  "damping a tenth of the rotor's; either race wavy). They are reported, not "
+                  "damping a tenth of the rotor's; either race wavy), and one sweep runs "
+                  'each speed from the final state of the previous one (continuation, '
+                  'speeds rising), to look for other attractors where the response is '
+                  'multi-valued. They are reported, not '
                   'picked: the tables above are the baseline.', '',
                   '| variant | model | speeds agreeing with Table 2 | labels |',
                   '|---|---|---|---|']
@@ -423,7 +426,9 @@ DISCUSSION = """\
   how much the agreement moves with the unknowns.
 - Each speed starts from the same initial state, as in Section 3.1. Where the response is
   multi-valued (the paper says both high-amplitude regions are), another initial state or a
-  continuation sweep (`bearing_sim sweep --continuation`) can land on another attractor."""
+  continuation sweep (`bearing_sim sweep --continuation`) can land on another attractor; the
+  continuation up-sweep in the sensitivity table is that check, and the speeds whose label
+  changes with it are where the response is multi-valued in our model too."""
 
 
 def main(argv=None) -> int:
@@ -452,7 +457,7 @@ def main(argv=None) -> int:
                                    args.workers, args.reuse_only))
     variants = []
     if args.variants:
-        for name, change in VARIANTS[1:]:
+        for name, change, settings_change in VARIANTS:
             models = ['full'] if 'roller_damping_n_s_per_m' in change else ['reduced', 'full']
             for model in models:
                 if model not in args.models:
@@ -460,8 +465,9 @@ def main(argv=None) -> int:
                 slug = name.replace(' ', '_').replace('/', '')
                 out = args.data / 'variants' / f'{slug}_{model}'
                 sys.stderr.write(f'[reproduction] variant {name}, {model} model\n')
-                s = run_model(params.replace(**change), model, out, fig_dir, kw, args.workers,
-                              args.reuse_only, figures=False)
+                s = run_model(params.replace(**change), model, out, fig_dir,
+                              {**kw, **settings_change}, args.workers, args.reuse_only,
+                              figures=False)
                 variants.append((name, model, s['rows']))
         for s in summaries:
             variants.insert(0, ('baseline', s['model'], s['rows']))
