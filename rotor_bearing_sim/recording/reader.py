@@ -323,33 +323,58 @@ class _Scan:
                                                  'no footer (recording not finished)'))
 
 
+def _summary_records(stream, size: int):
+    """Yield (opcode, body) of a finished file's summary section (nothing if unfinished)."""
+    footer = size - 8 - 29
+    if footer < 8:
+        return
+    stream.seek(footer)
+    tail = stream.read(37)
+    if tail[29:] != MAGIC or tail[0] != OP_FOOTER:
+        return
+    summary_start = _U64.unpack_from(tail, 9)[0]
+    if not 8 < summary_start < footer:
+        return
+    stream.seek(summary_start)
+    view = memoryview(stream.read(footer - summary_start))
+    pos = 0
+    while pos + 9 <= len(view):
+        opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+        if pos + 9 + length > len(view):
+            return
+        yield opcode, view[pos + 9:pos + 9 + length]
+        pos += 9 + length
+
+
+def summary_channels(path: str) -> List[Channel]:
+    """Return the channels listed in a finished file's summary ([] if none or unfinished)."""
+    schemas: Dict[int, Tuple[str, str, bytes]] = {}
+    channels: List[Channel] = []
+    try:
+        with open(path, 'rb') as stream:
+            for opcode, body in _summary_records(stream, os.path.getsize(path)):
+                if opcode == OP_SCHEMA:
+                    schema_id, schema = _parse_schema(body)
+                    schemas[schema_id] = schema
+                elif opcode == OP_CHANNEL:
+                    channels.append(_parse_channel(body, schemas))
+    except (OSError, struct.error, ValueError, UnicodeDecodeError):
+        return []
+    return channels
+
+
 def _summary_message_counts(stream, size: int) -> Dict[int, int]:
     """Return the per-channel message counts of a finished file's Statistics, else {}."""
     try:
-        footer = size - 8 - 29
-        if footer < 8:
-            return {}
-        stream.seek(footer)
-        tail = stream.read(37)
-        if tail[29:] != MAGIC or tail[0] != OP_FOOTER:
-            return {}
-        summary_start = _U64.unpack_from(tail, 9)[0]
-        if not 8 < summary_start < footer:
-            return {}
-        stream.seek(summary_start)
-        view = memoryview(stream.read(footer - summary_start))
-        pos = 0
-        while pos + 9 <= len(view):
-            opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+        for opcode, view in _summary_records(stream, size):
             if opcode == 0x0B:  # Statistics
-                body = pos + 9 + 8 + 2 + 4 * 4 + 16
+                body = 8 + 2 + 4 * 4 + 16
                 n = _U32.unpack_from(view, body)[0]
                 counts = {}
                 for entry in range(body + 4, body + 4 + n, 10):
                     channel_id, count = struct.unpack_from('<HQ', view, entry)
                     counts[channel_id] = count
                 return counts
-            pos += 9 + length
     except (struct.error, OSError, IndexError):
         pass
     return {}

@@ -21,7 +21,8 @@ from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
-from rotor_bearing_sim.recording.reader import MessageStream, RecordingReadError
+from rotor_bearing_sim.recording.reader import (MessageStream, RecordingReadError,
+                                                summary_channels)
 from rotor_bearing_sim.recording.schema import message_class
 import yaml
 
@@ -182,6 +183,9 @@ class Player:
     def play_once(self) -> MessageStream:
         """Play the file once; return the stream (its recovery says what was read)."""
         stream = MessageStream(self.path, self.topics)
+        for channel in summary_channels(self.path):  # publishers before the first message
+            if self.topics is None or channel.topic in self.topics:
+                self._publisher(channel)
         first_ns = None
         start_ns = wall_start = None
 
