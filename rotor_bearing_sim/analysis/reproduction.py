@@ -218,10 +218,13 @@ def run_model(params: BearingParams, model: str, out_dir: Path, fig_dir: Path,
             title=f'{model} model, gamma0 = 1 um, W = 6 N (our Fig. 5; Table 2 below)')
         sections = [(r['speed_rpm'], s[0]) for r in rows
                     for s in [load_section(out_dir, r['speed_rpm'])] if s is not None]
+        bifurcation = fig_dir / f'{tag}_bifurcation.png'
         if sections:
             figs['bifurcation'] = plots.plot_bifurcation(
-                sections, fig_dir / f'{tag}_bifurcation.png',
-                title=f'{model} model: section y against speed')
+                sections, bifurcation, title=f'{model} model: section y against speed')
+        elif bifurcation.exists():
+            # Section files (.npz) are not in git: keep the figure of the run that had them.
+            figs['bifurcation'] = bifurcation
     if figures and rows and not reuse_only:
         for speed in DETAIL_SPEEDS:
             res = run_speed(params.to_dict(), speed, settings.to_dict(), keep_series=True)
