@@ -319,3 +319,19 @@ def test_blocks_of_other_widths_are_decoded(tmp_path):
     t, table = _expected(tables)
     np.testing.assert_array_equal(v['t'], t)
     np.testing.assert_array_equal(v['vx'], table[:, 3])
+
+
+def test_msg_files_found_through_ament_index(monkeypatch, tmp_path):
+    """With AMENT_PREFIX_PATH set, a package's .msg comes from its prefix in the index."""
+    from rotor_bearing_sim.recording.schema import find_interface_file
+    fallback = find_interface_file('sensor_msgs/msg/PointCloud2')
+    index = tmp_path / 'share' / 'ament_index' / 'resource_index' / 'packages'
+    index.mkdir(parents=True)
+    (index / 'sensor_msgs').write_text('')
+    msg_dir = tmp_path / 'share' / 'sensor_msgs' / 'msg'
+    msg_dir.mkdir(parents=True)
+    (msg_dir / 'PointCloud2.msg').write_text(open(fallback).read())
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path))
+    assert find_interface_file('sensor_msgs/msg/PointCloud2') == str(msg_dir / 'PointCloud2.msg')
+    # a package the index does not know: the <sys.prefix>/share fallback
+    assert find_interface_file('std_msgs/msg/Header').startswith(sys.prefix)
