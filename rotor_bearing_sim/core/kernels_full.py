@@ -125,8 +125,8 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
     """
     Advance the full model by n_steps Newmark steps, writing every decimate-th output.
 
-    Arrays (SI): state (3 + 3 n,) [t, phi_shaft, phi_cage, q, v, a] with n = Nb + 2, SI; updated in place.
-    consts : packed model constants (see layout).
+    Arrays (SI): state (3 + 3 n,) [t, phi_shaft, phi_cage, q, v, a] with n = Nb + 2,
+    updated in place. consts : packed model constants (see layout).
     omega_shaft, load : (1,) or (n_steps,) shaft speed (rad/s) and radial load (N) of each
         step; a length-1 array holds for the whole call.
     out_t : (n_steps // decimate,) time, s; out_rotor : (.., 6) x, y, vx, vy, ax, ay;
