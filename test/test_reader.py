@@ -335,3 +335,23 @@ def test_msg_files_found_through_ament_index(monkeypatch, tmp_path):
     assert find_interface_file('sensor_msgs/msg/PointCloud2') == str(msg_dir / 'PointCloud2.msg')
     # a package the index does not know: the <sys.prefix>/share fallback
     assert find_interface_file('std_msgs/msg/Header').startswith(sys.prefix)
+
+
+def test_chunk_size_cap_and_count(tmp_path):
+    """A burst closes chunks at the size cap; the writer's count is the file's."""
+    from rclpy.serialization import serialize_message
+    from rotor_bearing_sim.recording.writer import Ros2McapWriter
+    path = tmp_path / 'cap.mcap'
+    writer = Ros2McapWriter(str(path), max_chunk_bytes=50_000, fsync=False)
+    writer.create()
+    channel = writer.add_channel('/v', 'sensor_msgs/msg/PointCloud2')
+    for k in range(20):
+        msg, stamp_ns, _ = block_message(VIBRATION_FIELDS, VIBRATION_RATE_HZ, k)
+        writer.add_message(channel, serialize_message(msg), stamp_ns)
+    writer.finish()
+    with open(path, 'rb') as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    # 11.4 kB payloads: a chunk is closed once past 50 kB, after every 5th block
+    assert len(chunks) == writer.chunk_count == 4
+    assert max(c.uncompressed_size for c in chunks) < 50_000 + 12_000
+    assert open_recording(path).message_count('/v') == 20

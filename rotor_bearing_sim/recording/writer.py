@@ -9,8 +9,10 @@ summary, the 'rosbag2' metadata record written at finish (as rosbag2 does on clo
 history.
 
 mcap's Writer closes a chunk when its uncompressed size passes ``chunk_size`` and on
-``flush()``; ``close_chunk()`` here calls ``flush()`` and then fsyncs, so a chunk closed is on
-disk. All times are nanoseconds of sim time.
+``flush()`` (which also flushes the stream, without fsync). Here its size trigger is disabled:
+``close_chunk()`` calls ``flush()`` and then fsyncs, so a chunk closed is on disk, and
+``add_message`` closes a chunk itself past MAX_CHUNK_BYTES. All times are nanoseconds of sim
+time.
 """
 
 import json
@@ -29,6 +31,7 @@ RUN_METADATA_NAME = 'rotor_bearing_sim'
 ROSBAG2_METADATA_VERSION = 9  # the bag metadata version of rosbag2 in Jazzy
 ROS_DISTRO = 'jazzy'
 MAX_CHUNK_BYTES = 16 * 1024 * 1024  # size cap of one chunk; the recorder closes them by time
+_NEVER = 1 << 62  # mcap's own size trigger, disabled
 # rmw reports an unspecified (0) duration of an offered profile as RMW_DURATION_INFINITE.
 RMW_DURATION_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
@@ -148,7 +151,7 @@ class Ros2McapWriter:
                 raise FileNotFoundError(2, 'directory %s does not exist' % directory)
             self._stream = open(self.path, 'wb')
             self._writer = Writer(
-                self._stream, chunk_size=self._max_chunk_bytes,
+                self._stream, chunk_size=_NEVER,  # chunks are closed here, and counted
                 compression=CompressionType.ZSTD, index_types=IndexType.ALL,
                 repeat_channels=True, repeat_schemas=True, use_chunking=True,
                 use_statistics=True, use_summary_offsets=True)
@@ -197,9 +200,8 @@ class Ros2McapWriter:
             self._start_ns = log_time_ns
         if self._end_ns is None or log_time_ns > self._end_ns:
             self._end_ns = log_time_ns
-        if self._pending > self._max_chunk_bytes:  # mcap closed the chunk on its own
-            self._pending = 0
-            self.chunk_count += 1
+        if self._pending > self._max_chunk_bytes:  # a burst: cap the chunk's size
+            self._guard(self._flush_and_sync)
 
     def close_chunk(self) -> None:
         """Close (compress and write) the open chunk, flush and fsync the file."""
