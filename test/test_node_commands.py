@@ -236,3 +236,20 @@ def test_output_rate_change_starts_a_stream_at_the_new_rate(rig):
     old = [b for b in rig['vib'][n_blocks:] if b.width != 500]
     assert all(ns_from_stamp(b.header.stamp) < times[0] for b in old)
     assert sum(b.width < 200 for b in old) <= 1        # the old stream's short last block
+
+
+def test_real_time_factor_changes_while_running(rig):
+    """real_time_factor 0 runs flat out; back at 1 the node keeps pace without a backlog."""
+    result = rig['probe'].set_parameters('/bearing', {'real_time_factor': 0.0})
+    assert result[0].successful, result[0].reason
+    d = _wait_diag(rig, lambda d: d['real_time_factor_target'] == '0'
+                   and float(d['real_time_factor_achieved']) > 1.5)
+    assert d['behind_s'] == 'n/a (flat out)'
+    result = rig['probe'].set_parameters('/bearing', {'real_time_factor': 1.0})
+    assert result[0].successful, result[0].reason
+    n_diags = len(rig['diags'])
+    d = _wait_diag(rig, lambda d: len(rig['diags']) >= n_diags + 3)
+    assert d['real_time_factor_target'] == '1'
+    assert float(d['behind_s']) < 0.05
+    times = np.concatenate([block_sample_times_ns(b) for b in rig['vib'][-50:]])
+    assert np.all(np.diff(times) == 20_000)          # the 50 kHz stream of the test before

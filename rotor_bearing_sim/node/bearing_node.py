@@ -29,7 +29,7 @@ from rotor_bearing_sim.node.commands import CommandInput, RateLimiter
 from rotor_bearing_sim.node.diagnostics import DiagnosticsReporter, RunSnapshot
 from rotor_bearing_sim.node.parameters import (ALL_SPECS, apply_changes, build, dt_ns,
                                                SPEC_NAMES, steps_per_second)
-from rotor_bearing_sim.node.shutdown import init_interruptible
+from rotor_bearing_sim.node.shutdown import end_process, init_interruptible
 from rotor_bearing_sim.node.streams import BlockStream
 from rotor_bearing_sim.node.timing import NS_PER_S, StepClock, TickMonitor
 from rotor_bearing_sim.recording.node_recording import NodeRecording
@@ -394,7 +394,7 @@ def _latest_refusal(*commands: CommandInput) -> str:
     return ' | '.join(c.last_refusal for c in commands if c.last_refusal)
 
 
-def main(args=None) -> int:
+def run(args=None) -> int:
     """Run the bearing node until SIGINT or SIGTERM; return 0 (1 for a bad start value)."""
     init_interruptible(args)
     node: Optional[BearingNode] = None
@@ -414,5 +414,10 @@ def main(args=None) -> int:
     return rc
 
 
+def main(args=None) -> None:
+    """Console script bearing_node: run the node, then end the process with run()'s code."""
+    end_process(run(args))
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    main()
