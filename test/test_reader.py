@@ -23,7 +23,8 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rotor_bearing_sim.recording.reader import open_recording, RecordingReadError
+from rotor_bearing_sim.recording.reader import (open_recording, RecordingReadError,
+                                                UnfinishedRecordingWarning)
 from rotor_bearing_sim.recording.recorder import qos_yaml, Recorder
 from rotor_bearing_sim.recording.replay import qos_from_metadata
 from rotor_bearing_sim.recording.schema import DELIMITER, message_definition
@@ -242,11 +243,13 @@ def test_chunks_reach_disk_while_recording(tmp_path):
     try:
         def readable():
             try:
-                return open_recording(path).message_count('/bearing/vibration') == 50
+                return open_recording(path, warn=False).message_count(
+                    '/bearing/vibration') == 50
             except (RecordingReadError, KeyError):
                 return False
         assert wait_for(readable, timeout=5.0)
-        assert not open_recording(path).recovery.complete
+        with pytest.warns(UnfinishedRecordingWarning, match='recovered'):
+            assert not open_recording(path).recovery.complete
     finally:
         recorder.stop()
     assert open_recording(path).recovery.complete

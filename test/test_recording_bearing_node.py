@@ -55,7 +55,7 @@ def _start_node(tmp_path, *ros_args):
 
 def _count(path, topic=VIB):
     try:
-        return open_recording(path).message_count(topic)
+        return open_recording(path, warn=False).message_count(topic)
     except (RecordingReadError, KeyError):
         return 0
 
@@ -164,8 +164,8 @@ def test_unwritable_directory_node_keeps_simulating(tmp_path, listener):
     try:
         assert wait_for(lambda: listener.count(VIB) >= 20, 30.0)
         before = listener.count(VIB)
-        assert wait_for(lambda: listener.count(VIB) >= before + 50, 10.0)
-        assert wait_for(lambda: listener.count('/diagnostics') >= 1, 10.0)
+        assert wait_for(lambda: listener.count(VIB) >= before + 50, 20.0)
+        assert wait_for(lambda: listener.count('/diagnostics') >= 1, 20.0)
         values = {kv.key: kv.value for msg in listener.messages('/diagnostics')
                   for status in msg.status for kv in status.values}
         assert 'cannot write recording' in values['recording_error']

@@ -49,7 +49,7 @@ def _stamp_ns(msg) -> int:
 
 def _readable_count(path, topic='/vibration'):
     try:
-        return open_recording(path).message_count(topic)
+        return open_recording(path, warn=False).message_count(topic)
     except (RecordingReadError, KeyError):
         return 0
 
@@ -93,7 +93,7 @@ def test_round_trip_sigint(tmp_path, listener):
 
 def _has_command(path) -> bool:
     try:
-        return bool(open_recording(path).commands)
+        return bool(open_recording(path, warn=False).commands)
     except RecordingReadError:
         return False
 

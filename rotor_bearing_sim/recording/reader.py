@@ -14,6 +14,7 @@ import os
 import re
 import struct
 from typing import Dict, List, Optional, Tuple
+import warnings
 
 import numpy as np
 import zstandard
@@ -788,6 +789,19 @@ class MessageStream:
         return self._scan.recovery(self.messages)
 
 
-def open_recording(path: str) -> Recording:
-    """Open and read a recording; raises RecordingReadError (naming the file) on failure."""
-    return Recording(os.fspath(path))
+class UnfinishedRecordingWarning(UserWarning):
+    """A recording was read up to its last complete chunk (killed or cut)."""
+
+
+def open_recording(path: str, warn: bool = True) -> Recording:
+    """
+    Open and read a recording; raises RecordingReadError (naming the file) on failure.
+
+    An unfinished file is read up to its last complete chunk; with ``warn`` an
+    UnfinishedRecordingWarning says how much was recovered (also in ``recovery``).
+    """
+    recording = Recording(os.fspath(path))
+    if warn and not recording.recovery.complete:
+        warnings.warn('%s: %s' % (recording.path, recording.recovery.describe()),
+                      UnfinishedRecordingWarning, stacklevel=2)
+    return recording
