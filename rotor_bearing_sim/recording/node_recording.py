@@ -28,6 +28,17 @@ def expand_record_path(path: str, now: Optional[float] = None) -> str:
     return os.path.expanduser(path.replace('{stamp}', stamp))
 
 
+def _make_parent_directory(path: str) -> None:
+    """Create the directory of a record path; say which component is not a directory."""
+    directory = os.path.dirname(os.path.abspath(path))
+    ancestor = directory
+    while not os.path.exists(ancestor):
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise NotADirectoryError(20, '%s is not a directory' % ancestor)
+    os.makedirs(directory, exist_ok=True)
+
+
 class NodeRecording:
     """Record what a node publishes to MCAP; controlled by parameters and Trigger services."""
 
@@ -57,7 +68,7 @@ class NodeRecording:
         if path:
             try:
                 self.start(path)
-            except (RecordingIOError, OSError, ValueError) as error:
+            except (RecordingIOError, OSError, ValueError, LookupError) as error:
                 if not self._last_error:
                     self._on_error(str(error))
 
@@ -111,14 +122,13 @@ class NodeRecording:
         self._path = path
         self._last_error = ''
         try:
-            directory = os.path.dirname(os.path.abspath(path))
-            os.makedirs(directory, exist_ok=True)
+            _make_parent_directory(path)
             recorder.start()
-        except (RecordingIOError, OSError) as error:
-            message = str(error) if isinstance(error, RecordingIOError) else str(
-                RecordingIOError(path, error))
-            self._on_error(message)
-            raise RecordingIOError(path, error) from None
+        except (RecordingIOError, OSError, LookupError) as error:
+            if not isinstance(error, RecordingIOError):
+                error = RecordingIOError(path, error)
+            self._on_error(str(error))
+            raise error from None
         self._selected = frozenset(selected)
         self._recorder = recorder
         self._log('info', 'recording %d topics to %s' % (len(topics), path))
@@ -146,7 +156,7 @@ class NodeRecording:
             was_recording = self.recording
             response.message = self.start()
             response.success = self.recording and not was_recording
-        except (RecordingIOError, OSError, ValueError) as error:
+        except (RecordingIOError, OSError, ValueError, LookupError) as error:
             response.success = False
             response.message = str(error)
         return response

@@ -103,6 +103,7 @@ class Recorder:
         self.messages_written = 0
         self.running = False
         self._stopped = False
+        self._started_utc = ''
 
     def start(self) -> None:
         """
@@ -110,10 +111,15 @@ class Recorder:
 
         Raises RecordingIOError (one line, naming the path) when the file cannot be created.
         """
+        self._started_utc = time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())
         self._writer.create()
-        for topic, (msg_type, qos) in self._topics.items():
-            self._register(topic, msg_type, qos)
-        self._writer.add_metadata(RUN_METADATA_NAME, self._run_metadata(complete=False))
+        try:
+            for topic, (msg_type, qos) in self._topics.items():
+                self._register(topic, msg_type, qos)
+            self._writer.add_metadata(RUN_METADATA_NAME, self._run_metadata(complete=False))
+        except BaseException:  # e.g. a type without .msg (SchemaError): close what was opened
+            self._writer.abort()
+            raise
         self.running = True
         self._deadline = time.monotonic() + self._chunk_period_s
         if self._background:
@@ -137,8 +143,7 @@ class Recorder:
         with self._lock:
             commands = list(self.commands)
         return run_metadata_record(parameters, self._version, commands, complete,
-                                   started_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ',
-                                                             time.gmtime()))
+                                   started_utc=self._started_utc)
 
     def record(self, topic: str, msg, sim_time_ns: int) -> None:
         """Serialize a message and queue it (cheap; called from the simulation loop)."""
