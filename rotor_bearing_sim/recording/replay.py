@@ -264,7 +264,8 @@ def main(args=None) -> int:
         if recovery is not None and not recovery.complete:
             node.get_logger().warning('%s: %s' % (options.file, recovery.describe()))
         if player.published == 0 and not stop.is_set():
-            raise ReplayError("nothing playable in '%s'" % options.file)
+            raise ReplayError("nothing playable in '%s'%s" % (
+                options.file, ' (%s)' % recovery.describe() if recovery else ''))
         node.get_logger().info('published %d messages from %s' % (
             player.published, options.file))
     except (RecordingReadError, ReplayError) as error:
