@@ -65,3 +65,14 @@ def test_rate_must_be_positive():
     for rate in (0.0, -1.0, math.nan):
         with pytest.raises(ValueError, match='max_rate_per_s'):
             RateLimiter(0.0, rate, 1e-5)
+
+
+def test_limits_change_but_never_below_the_target():
+    """New limits apply; a maximum below the current target is refused, naming both."""
+    command = CommandInput('speed_cmd', 'rev/min', 'max_speed_rpm', 12_000.0,
+                           RateLimiter(1500.0, 1000.0, 1e-5))
+    assert command.limit_refusal(1500.0) is None
+    assert command.limit_refusal(1000.0) == ('max_speed_rpm = 1000.0 is invalid: must be >= '
+                                             'the current speed_cmd target 1500 rev/min')
+    command.set_limits(2000.0, 50.0)
+    assert command.offer(2500.0) is not None and command.limiter.max_rate_per_s == 50.0

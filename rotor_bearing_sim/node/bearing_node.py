@@ -49,7 +49,6 @@ LATE_TICK_FRACTION = 0.5
 LATE_BLOCK_PERIODS = 2.0
 # Option changes that rebuild the sample streams.
 STREAM_OPTIONS = ('output_rate_hz', 'force_rate_hz', 'block_duration_s')
-VIBRATION_COLUMNS = VIBRATION_FIELDS[1:]          # x, y, vx, vy, ax, ay
 HARDWARE_ID = 'rotor_bearing_sim'
 
 
@@ -199,7 +198,7 @@ class BearingNode(Node):
         vib_factor = self.model_rate_hz // self.opts.output_rate_hz
         force_factor = self.model_rate_hz // self.opts.force_rate_hz
         self._vib_stream = BlockStream(
-            vib_factor, len(VIBRATION_COLUMNS),
+            vib_factor, len(VIBRATION_FIELDS) - 1,          # x, y, vx, vy, ax, ay
             round(self.opts.block_duration_s * self.opts.output_rate_hz), self.steps)
         self._force_stream = BlockStream(
             force_factor, nb + 1, round(self.opts.block_duration_s * self.opts.force_rate_hz),
@@ -313,15 +312,11 @@ class BearingNode(Node):
         """Validate a parameter change as a whole; refuse it with the value and the limit."""
         try:
             _, opts = apply_changes(self.params, self.opts, self._changes(parameters))
-            for command, limit in ((self.speed, opts.max_speed_rpm),
-                                   (self.load, opts.max_load_n)):
-                if command.limiter.target > limit:
-                    raise ValueError(f'{command.max_name} = {limit!r} is invalid: must be >= '
-                                     f'the current {command.topic} target '
-                                     f'{command.limiter.target:g} {command.unit}')
         except ValueError as err:
             return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
+        reason = (self.speed.limit_refusal(opts.max_speed_rpm)
+                  or self.load.limit_refusal(opts.max_load_n))
+        return SetParametersResult(successful=reason is None, reason=reason or '')
 
     def _after_set_parameters(self, parameters) -> None:
         changes = self._changes(parameters)
@@ -332,10 +327,8 @@ class BearingNode(Node):
         if new_params != self.params:
             self.sim.set_params(new_params)
             self.params = new_params
-        self.speed.max_value = self.opts.max_speed_rpm
-        self.load.max_value = self.opts.max_load_n
-        self.speed.limiter.max_rate_per_s = self.opts.max_acceleration_rpm_per_s
-        self.load.limiter.max_rate_per_s = self.opts.max_load_rate_n_per_s
+        self.speed.set_limits(self.opts.max_speed_rpm, self.opts.max_acceleration_rpm_per_s)
+        self.load.set_limits(self.opts.max_load_n, self.opts.max_load_rate_n_per_s)
         if self.opts.real_time_factor != old_opts.real_time_factor:
             self._stepper.set_real_time_factor(self.opts.real_time_factor,
                                                time.monotonic_ns(), self.steps)

@@ -85,3 +85,15 @@ class CommandInput:
             self.rejected += 1
             self.last_refusal = reason
         return reason
+
+    def set_limits(self, max_value: float, max_rate_per_s: float) -> None:
+        """Take new limits: the highest value accepted and the rate of the actual value."""
+        self.max_value = float(max_value)
+        self.limiter.max_rate_per_s = float(max_rate_per_s)
+
+    def limit_refusal(self, max_value: float) -> Optional[str]:
+        """Return why `max_value` cannot be the new limit (below the target), or None."""
+        if self.limiter.target > max_value:
+            return (f'{self.max_name} = {max_value!r} is invalid: must be >= the current '
+                    f'{self.topic} target {self.limiter.target:g} {self.unit}')
+        return None
