@@ -134,3 +134,11 @@ def test_reduced_model_reports_equal_inner_and_outer_forces(params):
     out = BearingSimulator(params, 'reduced').advance(2000, 1500.0)
     np.testing.assert_array_equal(out.q_in, out.q_out)
     assert out.q_in.max() > 0
+
+
+def test_first_advance_starts_in_equilibrium_at_its_own_speed(params):
+    """A fresh simulator run at another speed than params.speed_rpm starts consistent."""
+    at_zero = BearingSimulator(params.replace(speed_rpm=0.0), 'full').advance(200, 1500.0)
+    at_speed = BearingSimulator(params.replace(speed_rpm=1500.0), 'full').advance(200, 1500.0)
+    np.testing.assert_array_equal(at_zero.ay, at_speed.ay)
+    np.testing.assert_array_equal(at_zero.rho, at_speed.rho)

@@ -8,7 +8,13 @@ FASTMATH_FLAGS = False
 
 
 def kernel(func=None, *, inline='never'):
-    """Compile func as a cached, GIL-free numba kernel."""
+    """
+    Compile func as a cached, GIL-free numba kernel.
+
+    inline='always' inlines a helper into its callers at numba IR level: a call between
+    jitted functions passes every array with reference counting, which measured about 60 ns
+    a step for one helper with eight array arguments.
+    """
     def wrap(f):
         return njit(cache=True, nogil=True, error_model='numpy', fastmath=FASTMATH_FLAGS,
                     inline=inline)(f)

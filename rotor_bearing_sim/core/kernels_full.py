@@ -21,7 +21,7 @@ from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_M
                      STATUS_OUT_OF_BEARING)
 
 
-@kernel
+@kernel(inline='always')
 def contact_forces_full(q, cos_t, sin_t, wave_in, wave_out, consts, omega_cage,
                         force, q_in, q_out, tangent, anchors):
     """

@@ -19,7 +19,7 @@ from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES,
                      STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
 
 
-@kernel
+@kernel(inline='always')
 def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tangent,
                            anchors):
     """
@@ -58,7 +58,7 @@ def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tange
     return fx, fy, contacts
 
 
-@kernel
+@kernel(inline='always')
 def _race_geometry(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave, wave_out):
     """Fill roller directions, the waviness of the series contact and of the outer race, m."""
     roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave, wave_out)
@@ -205,7 +205,7 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
     return STATUS_OK, n_steps
 
 
-@kernel
+@kernel(inline='always')
 def _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c):
     state[S_SHAFT_ANGLE] = phi_s
     state[S_CAGE_ANGLE] = phi_c

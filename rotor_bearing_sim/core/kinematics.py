@@ -25,7 +25,7 @@ def roller_offsets(n_rollers, n_lobes):
     return out
 
 
-@kernel
+@kernel(inline='always')
 def advance_angles(phi_shaft, phi_cage, omega_shaft, consts):
     """
     Integrate shaft and cage angles over one step of constant speed, wrapped to [0, 2 pi).
@@ -42,7 +42,7 @@ def advance_angles(phi_shaft, phi_cage, omega_shaft, consts):
     return phi_shaft, phi_cage
 
 
-@kernel
+@kernel(inline='always')
 def unbalance_force(phi_shaft, consts):
     """Return the unbalance force (x, y) turning with the shaft, N."""
     f = consts[C_UNBALANCE]
@@ -51,7 +51,7 @@ def unbalance_force(phi_shaft, consts):
     return f * math.cos(phi_shaft), f * math.sin(phi_shaft)
 
 
-@kernel
+@kernel(inline='always')
 def complex_power(c, s, n):
     """Return cos and sin of n * angle from cos and sin of angle (n >= 0), by squaring."""
     rc = 1.0
@@ -64,7 +64,7 @@ def complex_power(c, s, n):
     return rc, rs
 
 
-@kernel
+@kernel(inline='always')
 def roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave_in, wave_out):
     """
     Fill roller direction cosines and race waviness (m) at the current angles.

@@ -134,6 +134,9 @@ class BearingSimulator:
     def reset(self) -> None:
         """Restore the initial state and clear status and counters."""
         self._state = self.initial_state()
+        # The first advance() recomputes the initial accelerations at its own speed and load,
+        # so a run started at another speed than params.speed_rpm starts in equilibrium.
+        self._at_initial_state = True
         self._counters[:] = 0
         self.steps = 0
         self.status = 'running'
@@ -151,6 +154,7 @@ class BearingSimulator:
             raise ParameterError('state', f'array of shape {state.shape}',
                                  f'must be finite with shape {self._state.shape}')
         self._state = state.copy()
+        self._at_initial_state = False
         self.status = 'running'
         self.message = ''
 
@@ -190,6 +194,10 @@ class BearingSimulator:
                                  f'{decimate}')
         omega = _per_step('speed_rpm', speed_rpm, n_steps) * (2.0 * math.pi / 60.0)
         load = _per_step('load_n', self._params.load_n if load_n is None else load_n, n_steps)
+        if self._at_initial_state and n_steps:
+            self._initial_kernel(self._state, self._consts, self._params.n_rollers,
+                                 omega[0], load[0])
+            self._at_initial_state = False
         n_out = n_steps // decimate
         nb = self._params.n_rollers
         out = _allocate(n_out, nb)
@@ -208,10 +216,10 @@ class BearingSimulator:
     def warm_up(self) -> float:
         """Compile (or load from cache) the kernels with a short run; return the seconds taken."""
         start = time.perf_counter()
-        saved = (self._state.copy(), self._counters.copy(), self.steps)
+        saved = (self._state.copy(), self._counters.copy(), self.steps, self._at_initial_state)
         self.advance(2, self._params.speed_rpm)
         self.advance(2, np.full(2, self._params.speed_rpm), np.full(2, self._params.load_n))
-        self._state, self._counters[:], self.steps = saved
+        self._state, self._counters[:], self.steps, self._at_initial_state = saved
         return time.perf_counter() - start
 
 
