@@ -97,9 +97,11 @@ def test_round_trip_sigint_equal_to_live(tmp_path, listener):
         end = starts[i + 1] if i + 1 < len(starts) else len(stamps_ns)
         by_stamp[int(stamps_ns[start])] = (start, end)
     live = listener.messages(VIB)
-    assert len(live) >= 150 and rec.message_count(VIB) >= len(live)
+    assert len(live) >= 150
+    missing = [_stamp_ns(m) for m in live if _stamp_ns(m) not in by_stamp]
+    assert not missing, 'blocks published but not recorded, stamps (ns): %s' % missing
     for msg in live:
-        start, end = by_stamp[_stamp_ns(msg)]  # KeyError: a published block missing
+        start, end = by_stamp[_stamp_ns(msg)]
         table = decode_block(msg)
         for column, name in enumerate(('t', 'x', 'y', 'vx', 'vy', 'ax', 'ay')):
             expected = table[:, column] + (_stamp_ns(msg) * 1e-9 if name == 't' else 0.0)
