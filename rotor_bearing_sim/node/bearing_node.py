@@ -238,13 +238,17 @@ class BearingNode(Node):
     def _publish_block(self, pub, encoder: BlockEncoder, table: np.ndarray, first_step: int,
                        factor: int, now_ns: int) -> None:
         stamp_ns = first_step * self.dt_ns
-        msg = encoder.encode(table, stamp_ns)
-        pub.publish(msg)
+        self._publish(pub, encoder.encode(table, stamp_ns), stamp_ns)
         self._blocks_published += 1
         due_ns = self._stepper.wall_ns_of_step(first_step + (table.shape[0] - 1) * factor)
         if due_ns is not None and now_ns - due_ns > LATE_BLOCK_PERIODS * self._tick_period_ns:
             self._late_blocks += 1
+
+    def _publish(self, pub, msg, stamp_ns: int) -> None:
+        # Record first: a signal's KeyboardInterrupt can land between any two statements,
+        # and the file must hold every message a subscriber may have received.
         self._recording.on_publish(pub.topic_name, msg, stamp_ns)
+        pub.publish(msg)
 
     def _publish_state(self) -> None:
         stamp = stamp_from_ns(self.sim_time_ns)
@@ -256,8 +260,7 @@ class BearingNode(Node):
                                       geometry.cage_speed_rad_s(shaft_rad_s, self.params)])
         joints.header.stamp = stamp
         joints.header.frame_id = self.opts.frame_id
-        self._pub_joints.publish(joints)
-        self._recording.on_publish(self._pub_joints.topic_name, joints, self.sim_time_ns)
+        self._publish(self._pub_joints, joints, self.sim_time_ns)
         if self.opts.publish_clock:
             self._pub_clock.publish(ClockMsg(clock=stamp))
 
@@ -372,8 +375,7 @@ class BearingNode(Node):
 
     def _publish_diagnostics(self) -> None:
         msg = self._reporter.array(stamp_from_ns(self.sim_time_ns), self.snapshot())
-        self._pub_diag.publish(msg)
-        self._recording.on_publish(self._pub_diag.topic_name, msg, self.sim_time_ns)
+        self._publish(self._pub_diag, msg, self.sim_time_ns)
 
     def destroy_node(self) -> None:
         """Close the recording (if any), then destroy the node."""
