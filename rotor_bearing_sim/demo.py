@@ -114,7 +114,8 @@ def print_summary(summary: dict) -> None:
     print(f"  model          {d.get('model', '?')}, Newton iterations mean "
           f"{d.get('newton_iterations_mean', '?')}, max {d.get('newton_iterations_max', '?')}, "
           f"non-converged steps {d.get('nonconverged_steps', '?')}")
-    print(f"  node exit code {summary['node_exit_code']}, wall time {summary['wall_time_s']:.1f} s")
+    print(f"  node exit code {summary['node_exit_code']}, "
+          f"wall time {summary['wall_time_s']:.1f} s")
 
 
 def main(argv=None) -> int:

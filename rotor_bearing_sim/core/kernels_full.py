@@ -11,14 +11,12 @@ import math
 import numpy as np
 
 from .jit import kernel
-from .kinematics import (advance_angles, hertz, roller_directions, roller_offsets,
-                         unbalance_force)
-from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_MASS,
-                     C_OUTER_REACH, C_PITCH_RADIUS, C_ROLLER_DAMPING, C_ROLLER_MASS,
-                     C_WAVE_LOBES, K_NEWTON_MAX, K_NEWTON_TOTAL, K_NONCONVERGED,
-                     NEWTON_MAXITER, NEWTON_TOL_M, O_AX, O_AY, O_VX, O_VY, O_X, O_Y,
-                     S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE, STATUS_OK,
-                     STATUS_OUT_OF_BEARING)
+from .kinematics import hertz, roller_directions, roller_offsets, unbalance_force
+from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_MASS, C_OUTER_REACH,
+                     C_PITCH_RADIUS, C_ROLLER_DAMPING, C_ROLLER_MASS, C_WAVE_LOBES, NEWTON_MAXITER,
+                     NEWTON_TOL_M, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE,
+                     STATUS_OK, STATUS_OUT_OF_BEARING)
+from .stepping import begin_step, count_newton, step_value, store_rotor_output
 
 
 @kernel(inline='always')
@@ -143,7 +141,6 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
     m_r = consts[C_ROLLER_MASS]
     c = consts[C_DAMPING]
     c_r = consts[C_ROLLER_DAMPING]
-    g = consts[C_GRAVITY]
     limit = consts[C_LIMIT]
     pitch = consts[C_PITCH_RADIUS]
     a0 = 4.0 / (dt * dt)
@@ -166,17 +163,13 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
     t0 = state[S_TIME]
     phi_s = state[S_SHAFT_ANGLE]
     phi_c = state[S_CAGE_ANGLE]
-    per_step_speed = omega_shaft.shape[0] > 1
-    per_step_load = load.shape[0] > 1
     i_out = 0
     for step in range(n_steps):
-        om = omega_shaft[step] if per_step_speed else omega_shaft[0]
-        w = load[step] if per_step_load else load[0]
-        phi_s, phi_c = advance_angles(phi_s, phi_c, om, consts)
-        roller_directions(phi_c, phi_s, offsets, consts, cos_t, sin_t, wave_in, wave_out)
+        om = step_value(omega_shaft, step)
+        phi_s, phi_c, ext_x, ext_y = begin_step(phi_s, phi_c, om, step_value(load, step),
+                                                consts, offsets, cos_t, sin_t, wave_in,
+                                                wave_out)
         om_c = consts[C_CAGE_RATIO] * om
-        ext_x, ext_y = unbalance_force(phi_s, consts)
-        ext_y -= mass * g + w
         for i in range(n):
             qn[i] = q[i] + dt * v[i] + 0.5 * dt * dt * a[i]
         converged = False
@@ -225,11 +218,7 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
             if largest < NEWTON_TOL_M:
                 converged = True
                 break
-        counters[K_NEWTON_TOTAL] += iterations
-        if iterations > counters[K_NEWTON_MAX]:
-            counters[K_NEWTON_MAX] = iterations
-        if not converged:
-            counters[K_NONCONVERGED] += 1
+        count_newton(counters, iterations, converged)
         for i in range(n):
             a_new = a0 * (qn[i] - q[i] - dt * v[i]) - a[i]
             v[i] = v[i] + 0.5 * dt * (a[i] + a_new)
@@ -251,19 +240,12 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
         if status != STATUS_OK:
             return status, step + 1
         if (step + 1) % decimate == 0:
-            out_t[i_out] = state[S_TIME]
-            out_rotor[i_out, O_X] = q[0]
-            out_rotor[i_out, O_Y] = q[1]
-            out_rotor[i_out, O_VX] = v[0]
-            out_rotor[i_out, O_VY] = v[1]
-            out_rotor[i_out, O_AX] = a[0]
-            out_rotor[i_out, O_AY] = a[1]
+            store_rotor_output(out_t, out_rotor, out_angles, i_out, state[S_TIME], q[0], q[1],
+                               v[0], v[1], a[0], a[1], phi_s, phi_c)
             for j in range(nb):
                 out_rho[i_out, j] = q[2 + j]
                 out_q_in[i_out, j] = q_in[j]
                 out_q_out[i_out, j] = q_out[j]
-            out_angles[i_out, 0] = phi_s
-            out_angles[i_out, 1] = phi_c
             out_contacts[i_out] = contacts
             i_out += 1
     return STATUS_OK, n_steps

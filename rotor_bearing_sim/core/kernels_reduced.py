@@ -10,20 +10,21 @@ import math
 import numpy as np
 
 from .jit import kernel
-from .kinematics import (advance_angles, hertz, roller_directions, roller_offsets,
-                         unbalance_force)
-from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES,
-                     C_LIMIT, C_MASS, C_OUTER_REACH, C_WAVE_LOBES, K_NEWTON_MAX,
-                     K_NEWTON_TOTAL, K_NONCONVERGED, NEWTON_MAXITER, NEWTON_TOL_M, O_AX, O_AY,
-                     O_VX, O_VY, O_X, O_Y, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME,
-                     STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
+from .kinematics import hertz, roller_directions, roller_offsets, unbalance_force
+from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES, C_LIMIT, C_MASS,
+                     C_OUTER_REACH, C_WAVE_LOBES, NEWTON_MAXITER, NEWTON_TOL_M, S_CAGE_ANGLE,
+                     S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE, STATUS_OK,
+                     STATUS_OUT_OF_BEARING)
+from .stepping import begin_step, count_newton, step_value, store_rotor_output
 
 
 @kernel(inline='always')
-def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tangent,
-                           anchors):
+def contact_forces_reduced(x, y, cos_t, sin_t, wave_in, wave_out, consts, q_j, overlap,
+                           tangent, anchors):
     """
     Evaluate the series contact forces at rotor position (x, y), m.
+
+    The waviness of both races (m, from roller_directions) adds to the series overlap.
 
     q_j : (Nb,) out: contact force of each roller, N. overlap : (Nb,) out: overlap of the
     series contact, m (<= 0 when unloaded). tangent : (3,) out: d force / d (x, y) as
@@ -41,7 +42,7 @@ def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tange
     for j in range(cos_t.shape[0]):
         c = cos_t[j]
         s = sin_t[j]
-        delta = x * c + y * s - gap + wave[j]
+        delta = x * c + y * s - gap + wave_in[j] + wave_out[j]
         overlap[j] = delta
         qj, kj = hertz(k, delta, anchors, j)
         q_j[j] = qj
@@ -58,14 +59,6 @@ def contact_forces_reduced(x, y, cos_t, sin_t, wave, consts, q_j, overlap, tange
     return fx, fy, contacts
 
 
-@kernel(inline='always')
-def _race_geometry(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave, wave_out):
-    """Fill roller directions, the waviness of the series contact and of the outer race, m."""
-    roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave, wave_out)
-    for j in range(cos_t.shape[0]):
-        wave[j] += wave_out[j]
-
-
 @kernel
 def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
     """Set the accelerations in state from the equations of motion at the current state."""
@@ -73,16 +66,16 @@ def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
     offsets = roller_offsets(n_rollers, consts[C_WAVE_LOBES])
     cos_t = np.empty(n_rollers)
     sin_t = np.empty(n_rollers)
-    wave = np.empty(n_rollers)
+    wave_in = np.empty(n_rollers)
     wave_out = np.empty(n_rollers)
-    _race_geometry(state[S_CAGE_ANGLE], state[S_SHAFT_ANGLE], offsets, consts,
-                   cos_t, sin_t, wave, wave_out)
+    roller_directions(state[S_CAGE_ANGLE], state[S_SHAFT_ANGLE], offsets, consts,
+                      cos_t, sin_t, wave_in, wave_out)
     q_j = np.empty(n_rollers)
     overlap = np.empty(n_rollers)
     tangent = np.empty(3)
     anchors = np.zeros((2, n_rollers))
-    fx, fy, _ = contact_forces_reduced(state[S_DOF], state[S_DOF + 1], cos_t, sin_t, wave,
-                                       consts, q_j, overlap, tangent, anchors)
+    fx, fy, _ = contact_forces_reduced(state[S_DOF], state[S_DOF + 1], cos_t, sin_t, wave_in,
+                                       wave_out, consts, q_j, overlap, tangent, anchors)
     mass = consts[C_MASS]
     ext_x, ext_y = unbalance_force(state[S_SHAFT_ANGLE], consts)
     ext_y -= mass * consts[C_GRAVITY] + load
@@ -106,7 +99,6 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
     dt = consts[C_DT]
     mass = consts[C_MASS]
     c = consts[C_DAMPING]
-    g = consts[C_GRAVITY]
     limit = consts[C_LIMIT]
     reach = consts[C_OUTER_REACH]
     a0 = 4.0 / (dt * dt)
@@ -115,7 +107,7 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
     offsets = roller_offsets(nb, consts[C_WAVE_LOBES])
     cos_t = np.empty(nb)
     sin_t = np.empty(nb)
-    wave = np.empty(nb)
+    wave_in = np.empty(nb)
     wave_out = np.empty(nb)
     q_j = np.empty(nb)
     overlap = np.empty(nb)
@@ -130,16 +122,11 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
     t0 = state[S_TIME]
     phi_s = state[S_SHAFT_ANGLE]
     phi_c = state[S_CAGE_ANGLE]
-    per_step_speed = omega_shaft.shape[0] > 1
-    per_step_load = load.shape[0] > 1
     i_out = 0
     for step in range(n_steps):
-        om = omega_shaft[step] if per_step_speed else omega_shaft[0]
-        w = load[step] if per_step_load else load[0]
-        phi_s, phi_c = advance_angles(phi_s, phi_c, om, consts)
-        _race_geometry(phi_c, phi_s, offsets, consts, cos_t, sin_t, wave, wave_out)
-        ext_x, ext_y = unbalance_force(phi_s, consts)
-        ext_y -= mass * g + w
+        phi_s, phi_c, ext_x, ext_y = begin_step(phi_s, phi_c, step_value(omega_shaft, step),
+                                                step_value(load, step), consts, offsets,
+                                                cos_t, sin_t, wave_in, wave_out)
         xn = x + dt * vx + 0.5 * dt * dt * ax
         yn = y + dt * vy + 0.5 * dt * dt * ay
         converged = False
@@ -147,8 +134,8 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
         contacts = 0
         while iterations < NEWTON_MAXITER:
             iterations += 1
-            fx, fy, contacts = contact_forces_reduced(xn, yn, cos_t, sin_t, wave, consts,
-                                                      q_j, overlap, tangent, anchors)
+            fx, fy, contacts = contact_forces_reduced(xn, yn, cos_t, sin_t, wave_in, wave_out,
+                                                      consts, q_j, overlap, tangent, anchors)
             rx = (mass * (a0 * (xn - x - dt * vx) - ax) + c * (a1 * (xn - x) - vx)
                   + fx - ext_x)
             ry = (mass * (a0 * (yn - y - dt * vy) - ay) + c * (a1 * (yn - y) - vy)
@@ -164,11 +151,7 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
             if max(abs(dx), abs(dy)) < NEWTON_TOL_M:
                 converged = True
                 break
-        counters[K_NEWTON_TOTAL] += iterations
-        if iterations > counters[K_NEWTON_MAX]:
-            counters[K_NEWTON_MAX] = iterations
-        if not converged:
-            counters[K_NONCONVERGED] += 1
+        count_newton(counters, iterations, converged)
         ax_new = a0 * (xn - x - dt * vx) - ax
         ay_new = a0 * (yn - y - dt * vy) - ay
         vx += 0.5 * dt * (ax + ax_new)
@@ -186,19 +169,12 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
             _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)
             return STATUS_OUT_OF_BEARING, step + 1
         if (step + 1) % decimate == 0:
-            out_t[i_out] = t0 + (step + 1) * dt
-            out_rotor[i_out, O_X] = x
-            out_rotor[i_out, O_Y] = y
-            out_rotor[i_out, O_VX] = vx
-            out_rotor[i_out, O_VY] = vy
-            out_rotor[i_out, O_AX] = ax
-            out_rotor[i_out, O_AY] = ay
+            store_rotor_output(out_t, out_rotor, out_angles, i_out, state[S_TIME], x, y, vx, vy,
+                               ax, ay, phi_s, phi_c)
             for j in range(nb):
                 out_q_in[i_out, j] = q_j[j]
                 out_q_out[i_out, j] = q_j[j]
                 out_rho[i_out, j] = reach - wave_out[j] + 0.5 * max(overlap[j], 0.0)
-            out_angles[i_out, 0] = phi_s
-            out_angles[i_out, 1] = phi_c
             out_contacts[i_out] = contacts
             i_out += 1
     _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)

@@ -1,0 +1,53 @@
+"""Jitted pieces of a Newmark step that both models share: inputs, angles, counters, outputs."""
+
+from .jit import kernel
+from .kinematics import advance_angles, roller_directions, unbalance_force
+from .layout import (C_GRAVITY, C_MASS, K_NEWTON_MAX, K_NEWTON_TOTAL, K_NONCONVERGED, O_AX,
+                     O_AY, O_VX, O_VY, O_X, O_Y)
+
+
+@kernel(inline='always')
+def step_value(values, step):
+    """Return values[step], or values[0] for a length-1 array that holds for the whole call."""
+    return values[step] if values.shape[0] > 1 else values[0]
+
+
+@kernel(inline='always')
+def begin_step(phi_shaft, phi_cage, omega_shaft, load, consts, offsets, cos_t, sin_t,
+               wave_in, wave_out):
+    """
+    Advance the angles by one step and fill the roller geometry at the step's end.
+
+    Returns (phi_shaft, phi_cage, ext_x, ext_y): the new angles (rad) and the external force
+    on the rotor (N): unbalance, weight and the radial load W (downward).
+    """
+    phi_shaft, phi_cage = advance_angles(phi_shaft, phi_cage, omega_shaft, consts)
+    roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave_in, wave_out)
+    ext_x, ext_y = unbalance_force(phi_shaft, consts)
+    ext_y -= consts[C_MASS] * consts[C_GRAVITY] + load
+    return phi_shaft, phi_cage, ext_x, ext_y
+
+
+@kernel(inline='always')
+def count_newton(counters, iterations, converged):
+    """Add one step's Newton iterations to the counters."""
+    counters[K_NEWTON_TOTAL] += iterations
+    if iterations > counters[K_NEWTON_MAX]:
+        counters[K_NEWTON_MAX] = iterations
+    if not converged:
+        counters[K_NONCONVERGED] += 1
+
+
+@kernel(inline='always')
+def store_rotor_output(out_t, out_rotor, out_angles, i, t, x, y, vx, vy, ax, ay,
+                       phi_shaft, phi_cage):
+    """Write row i of the time, rotor and angle outputs."""
+    out_t[i] = t
+    out_rotor[i, O_X] = x
+    out_rotor[i, O_Y] = y
+    out_rotor[i, O_VX] = vx
+    out_rotor[i, O_VY] = vy
+    out_rotor[i, O_AX] = ax
+    out_rotor[i, O_AY] = ay
+    out_angles[i, 0] = phi_shaft
+    out_angles[i, 1] = phi_cage
