@@ -94,7 +94,7 @@ def plot_bifurcation(sections: Sequence[tuple], path, title: str = '') -> Path:
     return _save(fig, path)
 
 
-def _mark_lines(ax, f_vc: float, f_shaft: float, f_max: float) -> None:
+def mark_frequency_lines(ax, f_vc: float, f_shaft: float, f_max: float) -> None:
     """Mark the VC frequency, its harmonics and the shaft frequency on a spectrum."""
     for k in range(1, HARMONICS_MARKED + 1):
         if k * f_vc <= f_max:
@@ -142,7 +142,7 @@ def plot_detail(result: dict, params, path, title: str = '') -> Path:
         keep = spec.frequency_hz <= f_max
         sax = axes[1, col]
         sax.semilogy(spec.frequency_hz[keep], spec.amplitude[keep] * UM + 1e-9, lw=0.7)
-        _mark_lines(sax, f_vc, f_shaft, f_max)
+        mark_frequency_lines(sax, f_vc, f_shaft, f_max)
         sax.set_xlabel('frequency (Hz)')
         sax.set_ylabel(f'{name} amplitude (um)')
         sax.set_title(f'spectrum of {name}, Hann, resolution {spec.resolution_hz:.2f} Hz',

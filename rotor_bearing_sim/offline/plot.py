@@ -5,7 +5,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..analysis.plots import _mark_lines as mark_frequency_lines
+from ..analysis.plots import mark_frequency_lines
 from ..analysis.spectrum import amplitude_spectrum
 from ..core import BearingParams, geometry
 
