@@ -56,8 +56,9 @@ def contact_forces_full(q, cos_t, sin_t, wave_in, wave_out, consts, omega_cage,
         px = rho * cos_t[j] - x
         py = rho * sin_t[j] - y
         d = math.sqrt(px * px + py * py)
-        nx = px / d
-        ny = py / d
+        inv_d = 1.0 / d
+        nx = px * inv_d
+        ny = py * inv_d
         ne = nx * cos_t[j] + ny * sin_t[j]
         qi, ki = hertz(k, pitch - d + wave_in[j], anchors, j)
         qo, ko = hertz(k, rho - reach + wave_out[j], anchors, nb + j)
@@ -68,7 +69,7 @@ def contact_forces_full(q, cos_t, sin_t, wave_in, wave_out, consts, omega_cage,
         fx += qi * nx
         fy += qi * ny
         force[2 + j] = -qi * ne + qo - spin * rho + m_r * g * sin_t[j]
-        qd = qi / d
+        qd = qi * inv_d
         axx += ki * nx * nx - qd * (1.0 - nx * nx)
         axy += (ki + qd) * nx * ny
         ayy += ki * ny * ny - qd * (1.0 - ny * ny)
@@ -179,7 +180,8 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
             iterations += 1
             contacts = contact_forces_full(qn, cos_t, sin_t, wave_in, wave_out, consts, om_c,
                                            force, q_in, q_out, tangent, anchors)
-            # Residual M a + C v + force - external with a, v the Newmark update of qn.
+            # Residual M a + C v + force - external with a, v the Newmark update of qn; the
+            # rollers are eliminated (Schur complement), D_j is replaced by its reciprocal.
             ax_ = a0 * (qn[0] - q[0] - dt * v[0]) - a[0]
             ay_ = a0 * (qn[1] - q[1] - dt * v[1]) - a[1]
             rx = mass * ax_ + c * (a1 * (qn[0] - q[0]) - v[0]) + force[0] - ext_x
@@ -193,26 +195,26 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
                 i = 2 + j
                 ar = a0 * (qn[i] - q[i] - dt * v[i]) - a[i]
                 res_r[j] = m_r * ar + c_r * (a1 * (qn[i] - q[i]) - v[i]) + force[i]
-                d_j = a0 * m_r + a1 * c_r + tangent[3 + 2 * nb + j]
-                tangent[3 + 2 * nb + j] = d_j
-                b_x = tangent[3 + j]
-                b_y = tangent[3 + nb + j]
-                kxx -= b_x * b_x / d_j
-                kxy -= b_x * b_y / d_j
-                kyy -= b_y * b_y / d_j
-                bx += b_x * res_r[j] / d_j
-                by += b_y * res_r[j] / d_j
-            det = kxx * kyy - kxy * kxy
+                inv_dj = 1.0 / (a0 * m_r + a1 * c_r + tangent[3 + 2 * nb + j])
+                tangent[3 + 2 * nb + j] = inv_dj
+                b_x = tangent[3 + j] * inv_dj
+                b_y = tangent[3 + nb + j] * inv_dj
+                kxx -= b_x * tangent[3 + j]
+                kxy -= b_x * tangent[3 + nb + j]
+                kyy -= b_y * tangent[3 + nb + j]
+                bx += b_x * res_r[j]
+                by += b_y * res_r[j]
+            inv_det = 1.0 / (kxx * kyy - kxy * kxy)
             hx = -rx + bx
             hy = -ry + by
-            dx = (hx * kyy - kxy * hy) / det
-            dy = (kxx * hy - kxy * hx) / det
+            dx = (hx * kyy - kxy * hy) * inv_det
+            dy = (kxx * hy - kxy * hx) * inv_det
             qn[0] += dx
             qn[1] += dy
             largest = max(abs(dx), abs(dy))
             for j in range(nb):
                 dr = (-res_r[j] - tangent[3 + j] * dx - tangent[3 + nb + j] * dy) \
-                    / tangent[3 + 2 * nb + j]
+                    * tangent[3 + 2 * nb + j]
                 qn[2 + j] += dr
                 largest = max(largest, abs(dr))
             if largest < NEWTON_TOL_M:

@@ -143,9 +143,9 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
             kxx = kinertia + tangent[0]
             kxy = tangent[1]
             kyy = kinertia + tangent[2]
-            det = kxx * kyy - kxy * kxy
-            dx = (-rx * kyy + kxy * ry) / det
-            dy = (-kxx * ry + kxy * rx) / det
+            inv_det = 1.0 / (kxx * kyy - kxy * kxy)
+            dx = (kxy * ry - rx * kyy) * inv_det
+            dy = (kxy * rx - kxx * ry) * inv_det
             xn += dx
             yn += dy
             if max(abs(dx), abs(dy)) < NEWTON_TOL_M:

@@ -114,19 +114,19 @@ def hertz(k, overlap, anchors, i):
     """
     Return the contact force K [overlap]_+**1.08 (N) and its derivative dQ/doverlap (N/m).
 
-    anchors : (2, n) scratch of the last overlap (m) whose 0.08 power was computed exactly for
-    contact i, and that power; updated when the series range is left.
+    anchors : (2, n) scratch: the reciprocal of the last overlap (1/m) whose 0.08 power was
+    computed exactly for contact i, and that power; zeros at first (u = -1 forces pow()).
+    Updated when the series range is left.
     """
     if overlap <= 0.0:
         return 0.0, 0.0
-    anchor = anchors[0, i]
-    u = overlap / anchor - 1.0 if anchor > 0.0 else 1.0
+    u = overlap * anchors[0, i] - 1.0
     if abs(u) < SERIES_RANGE:
         p = anchors[1, i] * (1.0 + u * (B1 + u * (B2 + u * (B3 + u * (B4 + u * (
             B5 + u * (B6 + u * (B7 + u * (B8 + u * (B9 + u * B10))))))))))
     else:
         p = overlap ** (CONTACT_EXPONENT - 1.0)
-        anchors[0, i] = overlap
+        anchors[0, i] = 1.0 / overlap
         anchors[1, i] = p
     p *= k
     return p * overlap, CONTACT_EXPONENT * p
