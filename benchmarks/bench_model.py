@@ -2,9 +2,13 @@
 Benchmark the physics core: steps per second, real-time factor, ratio to scipy, compile time.
 
 For each model ('full', 'reduced') on one core (the process pins itself to one CPU):
-- steps/s of BearingSimulator.advance over a long chunk at 1500 rev/min (steady state, after
+- steps/s of BearingSimulator.advance over --duration s at 1500 rev/min (steady state, after
   a 0.2 s transient), with decimate=1 (every step written out) and decimate=100, the best of
-  --repeats chunks (the least disturbed on a shared machine; the median is given too);
+  --repeats runs (the least disturbed on a shared machine; the median is given too). Two call
+  patterns: calls of 1000 steps (0.01 s, what the node advances per call), on which the
+  targets are judged, and one call for the whole duration. A single long call with every
+  step written out allocates ~270 B a step of fresh output arrays, and on this VM the
+  first-touch page faults of that memory cost a fifth of the time: both are printed;
 - the real-time factor at 100 kHz, steps/s / 1e5;
 - the ratio to scipy solve_ivp (LSODA, rtol 1e-8, atol 1e-14 m on positions) integrating the
   same equations (test/reference_model.py, the independent numpy right-hand side) from the
@@ -92,20 +96,30 @@ def compile_times(model: str) -> dict:
     return result
 
 
-def core_rate(params, model: str, duration_s: float, decimate: int, repeats: int):
-    """Return (steps/s list, Newton iterations per step, sim) over long steady chunks."""
+NODE_CHUNK_STEPS = 1000  # steps per advance() call of the node (10 ms of sim time)
+
+
+def core_rate(params, model: str, duration_s: float, decimate: int, repeats: int,
+              chunk_steps: int = None):
+    """Return (steps/s list, Newton iterations per step, sim) over steady runs.
+
+    Each run covers duration_s in calls of chunk_steps steps (None: one call).
+    """
     from rotor_bearing_sim.core import BearingSimulator
     sim = BearingSimulator(params.replace(speed_rpm=SPEED_RPM), model=model)
     sim.advance(n_steps=int(round(SETTLE_S / params.dt_s)), speed_rpm=SPEED_RPM,
                 decimate=int(round(SETTLE_S / params.dt_s)))
     n_steps = int(round(duration_s / params.dt_s / decimate)) * decimate
+    chunk = n_steps if chunk_steps is None else chunk_steps
+    n_calls = max(1, n_steps // chunk)
     rates = []
     newton_before = sim.newton_iterations_total
     steps_before = sim.steps
     for _ in range(repeats):
         start = time.perf_counter()
-        sim.advance(n_steps=n_steps, speed_rpm=SPEED_RPM, decimate=decimate)
-        rates.append(n_steps / (time.perf_counter() - start))
+        for _ in range(n_calls):
+            sim.advance(n_steps=chunk, speed_rpm=SPEED_RPM, decimate=decimate)
+        rates.append(n_calls * chunk / (time.perf_counter() - start))
     newton_per_step = (sim.newton_iterations_total - newton_before) / (sim.steps - steps_before)
     return rates, newton_per_step, sim
 
@@ -173,12 +187,16 @@ def main(argv=None) -> int:
         entry = {}
         if not args.no_compile:
             entry['compile'] = compile_times(model)
-        for decimate in (1, 100):
-            rates, newton, _ = core_rate(params, model, args.duration, decimate, args.repeats)
-            entry[f'decimate_{decimate}'] = {
+        for name, decimate, chunk in (('decimate_1', 1, NODE_CHUNK_STEPS),
+                                      ('decimate_100', 100, NODE_CHUNK_STEPS),
+                                      ('decimate_1_one_call', 1, None)):
+            rates, newton, _ = core_rate(params, model, args.duration, decimate, args.repeats,
+                                         chunk)
+            entry[name] = {
                 'steps_per_s_median': float(sorted(rates)[len(rates) // 2]),
                 'steps_per_s_best': float(max(rates)),
-                'newton_iterations_per_step': newton}
+                'newton_iterations_per_step': newton,
+                'steps_per_call': chunk or int(round(args.duration / params.dt_s))}
         sp = scipy_wall_per_sim_s(params, model, SCIPY_SPAN_S[model], SCIPY_REPEATS)
         entry['scipy'] = sp
         # Figures and targets on the best of the repeats (core) and the fastest scipy run:
@@ -214,11 +232,13 @@ def _print_table(results: dict) -> None:
     """Print the figures as a fixed-width table."""
     m = results['machine']
     print('CPU: %s (%s), numba %s, scipy %s' % (m['cpu'], m['pinning'], m['numba'], m['scipy']))
-    print('%.0f rev/min, dt = %g s, chunks of %g s simulated; best of repeats (median)'
-          % (results['speed_rpm'], results['dt_s'], results['chunk_simulated_s']))
-    head = ('%-8s %14s %12s %16s %10s %12s %12s %9s %8s %8s  targets'
-            % ('model', 'steps/s dec=1', '(median)', 'steps/s dec=100', 'RTF dec=1',
-               'RTF dec=100', 'newton/step', 'scipy x', 'cold s', 'warm s'))
+    print('%.0f rev/min, dt = %g s, %g s simulated per run in calls of %d steps (one call: '
+          'the whole run in one advance()); best of repeats (median)'
+          % (results['speed_rpm'], results['dt_s'], results['chunk_simulated_s'],
+             NODE_CHUNK_STEPS))
+    head = ('%-8s %14s %12s %16s %14s %10s %12s %12s %9s %8s %8s  targets'
+            % ('model', 'steps/s dec=1', '(median)', 'steps/s dec=100', 'one call dec=1',
+               'RTF dec=1', 'RTF dec=100', 'newton/step', 'scipy x', 'cold s', 'warm s'))
     print(head)
     print('-' * len(head))
     nan = float('nan')
@@ -230,9 +250,10 @@ def _print_table(results: dict) -> None:
         verdict = 'steps/s >= %.0e: %s; scipy >= %.0fx: %s' % (
             t['steps_per_s'], _yes(t['steps_per_s_met']), t['scipy_ratio'],
             _yes(t['scipy_ratio_met']))
-        print('%-8s %14.3e %12.3e %16.3e %10.1f %12.1f %12.2f %9.0f %8.2f %8.2f  %s' % (
+        print('%-8s %14.3e %12.3e %16.3e %14.3e %10.1f %12.1f %12.2f %9.0f %8.2f %8.2f  %s' % (
             model, e['decimate_1']['steps_per_s_best'], e['decimate_1']['steps_per_s_median'],
-            e['decimate_100']['steps_per_s_best'], e['real_time_factor_decimate_1'],
+            e['decimate_100']['steps_per_s_best'],
+            e['decimate_1_one_call']['steps_per_s_best'], e['real_time_factor_decimate_1'],
             e['real_time_factor_decimate_100'], e['decimate_1']['newton_iterations_per_step'],
             e['scipy_ratio'], cold, warm, verdict))
     for model, e in results['models'].items():

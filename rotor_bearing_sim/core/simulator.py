@@ -18,6 +18,7 @@ _KERNELS = {
     'reduced': (advance_reduced, initial_accelerations_reduced),
 }
 _WAVY_CODES = {'none': L.WAVY_NONE, 'outer': L.WAVY_OUTER, 'inner': L.WAVY_INNER}
+RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 # A rotor or roller further than this from its nominal place has left the bearing.
 DIVERGENCE_LIMIT_FRACTION_OF_ROLLER_RADIUS = 0.5
 _STATUS_TEXT = {
@@ -39,7 +40,7 @@ class SimOutput:
     ay: np.ndarray           # m/s**2
     rho: np.ndarray          # (n, Nb) roller centre radial positions, m
     q_in: np.ndarray         # (n, Nb) inner-race contact forces, N
-    q_out: np.ndarray        # (n, Nb) outer-race contact forces, N
+    q_out: np.ndarray        # (n, Nb) outer-race contact forces, N (reduced: q_in itself)
     theta_shaft: np.ndarray  # rad, wrapped to [0, 2 pi)
     theta_cage: np.ndarray   # rad, wrapped to [0, 2 pi)
     n_contacts: np.ndarray   # rollers touching the inner race
@@ -192,7 +193,7 @@ class BearingSimulator:
         if n_steps % decimate:
             raise ParameterError('n_steps', n_steps, f'must be a multiple of decimate = '
                                  f'{decimate}')
-        omega = _per_step('speed_rpm', speed_rpm, n_steps) * (2.0 * math.pi / 60.0)
+        omega = _per_step('speed_rpm', speed_rpm, n_steps) * RAD_S_PER_RPM
         load = _per_step('load_n', self._params.load_n if load_n is None else load_n, n_steps)
         if self._at_initial_state and n_steps:
             self._initial_kernel(self._state, self._consts, self._params.n_rollers,
@@ -200,7 +201,7 @@ class BearingSimulator:
             self._at_initial_state = False
         n_out = n_steps // decimate
         nb = self._params.n_rollers
-        out = _allocate(n_out, nb)
+        out = _allocate(n_out, nb, self.model == 'reduced')
         status, done = self._advance_kernel(
             self._state, self._consts, omega, load, n_steps, decimate,
             out.t, out.rotor, out.rho, out.q_in, out.q_out, out.angles, out.n_contacts,
@@ -231,6 +232,11 @@ def _check_count(name: str, value, minimum: int) -> int:
 
 def _per_step(name: str, value, n_steps: int) -> np.ndarray:
     """Validate a speed or load given as a scalar or one value per step."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        # Fast path for the common scalar (the node calls advance 100 times a second).
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ParameterError(name, float(value), 'must be finite and >= 0')
+        return np.array([value], dtype=np.float64)
     arr = np.ascontiguousarray(np.atleast_1d(np.asarray(value, dtype=np.float64)))
     if arr.ndim != 1 or arr.shape[0] not in (1, n_steps):
         raise ParameterError(name, f'array of shape {arr.shape}',
@@ -260,8 +266,11 @@ class _OutputBuffers:
                          n_contacts=self.n_contacts[:n])
 
 
-def _allocate(n_out: int, nb: int) -> _OutputBuffers:
+def _allocate(n_out: int, nb: int, shared_forces: bool) -> _OutputBuffers:
+    # Massless rollers (reduced model) carry one force at both races: one array serves both.
+    q_in = np.empty((n_out, nb))
     return _OutputBuffers(t=np.empty(n_out), rotor=np.empty((n_out, L.N_ROTOR_COLUMNS)),
-                          rho=np.empty((n_out, nb)), q_in=np.empty((n_out, nb)),
-                          q_out=np.empty((n_out, nb)), angles=np.empty((n_out, 2)),
+                          rho=np.empty((n_out, nb)), q_in=q_in,
+                          q_out=q_in if shared_forces else np.empty((n_out, nb)),
+                          angles=np.empty((n_out, 2)),
                           n_contacts=np.empty(n_out, dtype=np.int64))
