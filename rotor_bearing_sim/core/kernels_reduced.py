@@ -93,7 +93,8 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
     Arguments as for kernels_full.advance_full, with state (3 + 6,) [t, phi_shaft, phi_cage,
     x, y, vx, vy, ax, ay] and Nb taken from out_rho. Rollers are massless: their radial
     position is reported where the series contact puts them (half the overlap into the outer
-    race), or on the outer race when unloaded; q_in = q_out = Q_j.
+    race), or on the outer race when unloaded. Only out_q_in is written (Q_j): the series
+    contact carries the same force at both races, and the wrapper returns one array as both.
     """
     nb = out_rho.shape[1]
     dt = consts[C_DT]
@@ -173,7 +174,6 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
                                ax, ay, phi_s, phi_c)
             for j in range(nb):
                 out_q_in[i_out, j] = q_j[j]
-                out_q_out[i_out, j] = q_j[j]
                 out_rho[i_out, j] = reach - wave_out[j] + 0.5 * max(overlap[j], 0.0)
             out_contacts[i_out] = contacts
             i_out += 1
