@@ -101,7 +101,8 @@ NODE_CHUNK_STEPS = 1000  # steps per advance() call of the node (10 ms of sim ti
 
 def core_rate(params, model: str, duration_s: float, decimate: int, repeats: int,
               chunk_steps: int = None):
-    """Return (steps/s list, Newton iterations per step, sim) over steady runs.
+    """
+    Return (steps/s list, Newton iterations per step, sim) over steady runs.
 
     Each run covers duration_s in calls of chunk_steps steps (None: one call).
     """
