@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rotor_bearing_sim.cli import main
+from rotor_bearing_sim.offline import cli as offline_cli
 
 META_KEYS = {'n_rollers', 'pitch_radius_m', 'roller_radius_m', 'clearance_m', 'load_n',
              'speed_rpm', 'dt_s', 'model'}
@@ -59,10 +60,13 @@ def test_bad_input_gives_one_line_error(tmp_path, capsys, args, words):
     assert rc == 2 and words in err and '\n' not in err
 
 
-def test_unwritable_output_is_a_clear_error(tmp_path, capsys):
-    """An output path that cannot be written gives a one-line error, not a traceback."""
+def test_unwritable_output_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    """An unwritable output path gives a one-line error before any simulating is done."""
     blocker = tmp_path / 'file'
     blocker.write_text('')
-    rc = main(['simulate', '--duration', '0.01', '--output', str(blocker / 'run.npz')])
+    ran = []
+    monkeypatch.setattr(offline_cli, 'run_simulation', lambda *a: ran.append(a))
+    rc = main(['simulate', '--duration', '10', '--output', str(blocker / 'run.npz')])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and 'error' in err and str(blocker) in err and '\n' not in err
+    assert not ran

@@ -44,6 +44,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         params = BearingParams().replace(**{k: v for k, v in overrides.items()
                                             if v is not None})
     start_state = load_run(args.start_state)[0]['state'] if args.start_state else None
+    # Fail before the run, not after it, when the output cannot be written.
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.touch()
     output, meta, state = run_simulation(params, args.duration, args.decimate, start_state)
     path = save_run(args.output, output, meta, state)
     simulated, wall = meta['duration_s'], meta['wall_time_s']

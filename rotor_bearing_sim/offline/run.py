@@ -57,8 +57,7 @@ def run_simulation(params: BearingParams, duration_s: float, decimate: int = 1,
 def save_run(path, output: SimOutput, meta: dict, final_state: np.ndarray) -> Path:
     """Write a run to .npz: the output arrays, `meta` as a JSON string, and `state`."""
     path = Path(path)
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {name: getattr(output, name) for name in NPZ_ARRAYS}
     with open(path, 'wb') as f:
         np.savez_compressed(f, meta=np.array(json.dumps(meta)), state=final_state, **arrays)
