@@ -14,9 +14,9 @@ from .jit import kernel
 from .kinematics import hertz, roller_directions, roller_offsets, unbalance_force
 from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_MASS, C_OUTER_REACH,
                      C_PITCH_RADIUS, C_ROLLER_DAMPING, C_ROLLER_MASS, C_WAVE_LOBES, NEWTON_MAXITER,
-                     NEWTON_TOL_M, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE,
-                     STATUS_OK, STATUS_OUT_OF_BEARING)
-from .stepping import begin_step, count_newton, step_value, store_rotor_output
+                     NEWTON_TOL_M, O_RHO, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME,
+                     STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
+from .stepping import begin_step, count_newton, step_value, store_outputs
 
 
 @kernel(inline='always')
@@ -118,9 +118,7 @@ def initial_accelerations_full(state, consts, n_rollers, omega_shaft, load):
 
 
 @kernel
-def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
-                 out_t, out_rotor, out_rho, out_q_in, out_q_out, out_angles, out_contacts,
-                 counters):
+def advance_full(state, consts, omega_shaft, load, n_steps, decimate, out, counters):
     """
     Advance the full model by n_steps Newmark steps, writing every decimate-th output.
 
@@ -128,9 +126,9 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
     updated in place. consts : packed model constants (see layout).
     omega_shaft, load : (1,) or (n_steps,) shaft speed (rad/s) and radial load (N) of each
         step; a length-1 array holds for the whole call.
-    out_t : (n_steps // decimate,) time, s; out_rotor : (.., 6) x, y, vx, vy, ax, ay;
-        out_rho, out_q_in, out_q_out : (.., Nb) m, N, N; out_angles : (.., 2) shaft and cage
-        angle, rad; out_contacts : (..,) rollers touching the inner race.
+    out : (n_steps // decimate, N_FIXED_COLUMNS + 3 Nb) output table (layout): t, x, y, vx,
+        vy, ax, ay, shaft and cage angle (rad), rollers touching the inner race, then rho_j
+        (m), inner and outer contact forces (N).
     counters : (3,) int64 Newton iterations in all, most in one step, non-converged steps.
 
     Returns (status, steps_done): status is STATUS_OK, or why the integration stopped.
@@ -242,12 +240,11 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate,
         if status != STATUS_OK:
             return status, step + 1
         if (step + 1) % decimate == 0:
-            store_rotor_output(out_t, out_rotor, out_angles, i_out, state[S_TIME], q[0], q[1],
-                               v[0], v[1], a[0], a[1], phi_s, phi_c)
+            store_outputs(out, i_out, state[S_TIME], q[0], q[1], v[0], v[1], a[0], a[1],
+                          phi_s, phi_c, contacts)
             for j in range(nb):
-                out_rho[i_out, j] = q[2 + j]
-                out_q_in[i_out, j] = q_in[j]
-                out_q_out[i_out, j] = q_out[j]
-            out_contacts[i_out] = contacts
+                out[i_out, O_RHO + j] = q[2 + j]
+                out[i_out, O_RHO + nb + j] = q_in[j]
+                out[i_out, O_RHO + 2 * nb + j] = q_out[j]
             i_out += 1
     return STATUS_OK, n_steps

@@ -12,10 +12,10 @@ import numpy as np
 from .jit import kernel
 from .kinematics import hertz, roller_directions, roller_offsets, unbalance_force
 from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES, C_LIMIT, C_MASS,
-                     C_OUTER_REACH, C_WAVE_LOBES, NEWTON_MAXITER, NEWTON_TOL_M, S_CAGE_ANGLE,
-                     S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE, STATUS_OK,
+                     C_N_ROLLERS, C_OUTER_REACH, C_WAVE_LOBES, NEWTON_MAXITER, NEWTON_TOL_M, O_RHO,
+                     S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE, STATUS_OK,
                      STATUS_OUT_OF_BEARING)
-from .stepping import begin_step, count_newton, step_value, store_rotor_output
+from .stepping import begin_step, count_newton, step_value, store_outputs
 
 
 @kernel(inline='always')
@@ -84,19 +84,18 @@ def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
 
 
 @kernel
-def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
-                    out_t, out_rotor, out_rho, out_q_in, out_q_out, out_angles, out_contacts,
-                    counters):
+def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate, out, counters):
     """
     Advance the reduced model by n_steps Newmark steps, writing every decimate-th output.
 
     Arguments as for kernels_full.advance_full, with state (3 + 6,) [t, phi_shaft, phi_cage,
-    x, y, vx, vy, ax, ay] and Nb taken from out_rho. Rollers are massless: their radial
-    position is reported where the series contact puts them (half the overlap into the outer
-    race), or on the outer race when unloaded. Only out_q_in is written (Q_j): the series
-    contact carries the same force at both races, and the wrapper returns one array as both.
+    x, y, vx, vy, ax, ay] and out (.., N_FIXED_COLUMNS + 2 Nb): no outer-force columns, the
+    series contact carries the same force Q_j at both races (the wrapper returns the inner
+    columns as both). Rollers are massless: their radial position is reported where the series
+    contact puts them (half the overlap into the outer race), or on the outer race when
+    unloaded.
     """
-    nb = out_rho.shape[1]
+    nb = int(consts[C_N_ROLLERS])
     dt = consts[C_DT]
     mass = consts[C_MASS]
     c = consts[C_DAMPING]
@@ -170,12 +169,11 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate,
             _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)
             return STATUS_OUT_OF_BEARING, step + 1
         if (step + 1) % decimate == 0:
-            store_rotor_output(out_t, out_rotor, out_angles, i_out, state[S_TIME], x, y, vx, vy,
-                               ax, ay, phi_s, phi_c)
+            store_outputs(out, i_out, state[S_TIME], x, y, vx, vy, ax, ay, phi_s, phi_c,
+                          contacts)
             for j in range(nb):
-                out_q_in[i_out, j] = q_j[j]
-                out_rho[i_out, j] = reach - wave_out[j] + 0.5 * max(overlap[j], 0.0)
-            out_contacts[i_out] = contacts
+                out[i_out, O_RHO + j] = reach - wave_out[j] + 0.5 * max(overlap[j], 0.0)
+                out[i_out, O_RHO + nb + j] = q_j[j]
             i_out += 1
     _store_reduced(state, x, y, vx, vy, ax, ay, phi_s, phi_c)
     return STATUS_OK, n_steps

@@ -24,7 +24,8 @@ C_UNBALANCE = 14      # unbalance force, N
 C_DT = 15             # s
 C_CAGE_RATIO = 16     # omega_cage / omega_shaft
 C_LIMIT = 17          # |x|, |y| beyond this is divergence, m
-N_CONSTS = 18
+C_N_ROLLERS = 18      # Nb
+N_CONSTS = 19
 
 WAVY_NONE = 0.0
 WAVY_OUTER = 1.0
@@ -43,9 +44,12 @@ K_NEWTON_MAX = 1
 K_NONCONVERGED = 2
 N_COUNTERS = 3
 
-# Columns of the rotor output table (n_out, N_ROTOR_COLUMNS).
-O_X, O_Y, O_VX, O_VY, O_AX, O_AY = range(6)
-N_ROTOR_COLUMNS = 6
+# Columns of the output table (n_out, N_FIXED_COLUMNS + k Nb), one row per kept step, so a
+# step's outputs are written contiguously: time, rotor motion, angles, inner contacts, then
+# Nb roller positions, Nb inner-race forces and (full model) Nb outer-race forces.
+O_T, O_X, O_Y, O_VX, O_VY, O_AX, O_AY, O_SHAFT, O_CAGE, O_CONTACTS = range(10)
+N_FIXED_COLUMNS = 10
+O_RHO = N_FIXED_COLUMNS   # + j for roller j, then + Nb + j for q_in, + 2 Nb + j for q_out
 
 # Kernel status codes.
 STATUS_OK = 0

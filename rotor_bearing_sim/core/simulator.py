@@ -1,6 +1,5 @@
 """The simulator: state, status and counters of one bearing, over the jitted kernels."""
 
-from dataclasses import dataclass, fields
 import math
 import time
 
@@ -27,36 +26,70 @@ _STATUS_TEXT = {
 }
 
 
-@dataclass
-class SimOutput:
-    """Outputs at the end of every decimated step, SI: arrays of n samples."""
+def _column(index: int, doc: str) -> property:
+    return property(lambda self: self.table[:, index], doc=doc)
 
-    t: np.ndarray            # s
-    x: np.ndarray            # m, rotor/inner-race centre, horizontal
-    y: np.ndarray            # m, vertical, up
-    vx: np.ndarray           # m/s
-    vy: np.ndarray           # m/s
-    ax: np.ndarray           # m/s**2
-    ay: np.ndarray           # m/s**2
-    rho: np.ndarray          # (n, Nb) roller centre radial positions, m
-    q_in: np.ndarray         # (n, Nb) inner-race contact forces, N
-    q_out: np.ndarray        # (n, Nb) outer-race contact forces, N (reduced: q_in itself)
-    theta_shaft: np.ndarray  # rad, wrapped to [0, 2 pi)
-    theta_cage: np.ndarray   # rad, wrapped to [0, 2 pi)
-    n_contacts: np.ndarray   # rollers touching the inner race
+
+class SimOutput:
+    """
+    Outputs at the end of every kept step, SI: named views of the kernel's output table.
+
+    One row per kept step (see layout for the columns), so taking the outputs costs no copy.
+    """
+
+    FIELDS = ('t', 'x', 'y', 'vx', 'vy', 'ax', 'ay', 'rho', 'q_in', 'q_out', 'theta_shaft',
+              'theta_cage', 'n_contacts')
+
+    def __init__(self, table: np.ndarray, n_rollers: int):
+        """Wrap a table (n, N_FIXED_COLUMNS + k Nb), k = 3 (full) or 2 (reduced, no q_out)."""
+        self.table = table
+        self.n_rollers = n_rollers
+
+    t = _column(L.O_T, 'Time, s.')
+    x = _column(L.O_X, 'Rotor/inner-race centre, horizontal, m.')
+    y = _column(L.O_Y, 'Rotor/inner-race centre, vertical (up), m.')
+    vx = _column(L.O_VX, 'Horizontal velocity, m/s.')
+    vy = _column(L.O_VY, 'Vertical velocity, m/s.')
+    ax = _column(L.O_AX, 'Horizontal acceleration, m/s**2.')
+    ay = _column(L.O_AY, 'Vertical acceleration, m/s**2.')
+    theta_shaft = _column(L.O_SHAFT, 'Shaft angle, rad, wrapped to [0, 2 pi).')
+    theta_cage = _column(L.O_CAGE, 'Cage angle, rad, wrapped to [0, 2 pi).')
+
+    @property
+    def rho(self) -> np.ndarray:
+        """Return the roller centres' radial positions (n, Nb), m."""
+        return self.table[:, L.O_RHO:L.O_RHO + self.n_rollers]
+
+    @property
+    def q_in(self) -> np.ndarray:
+        """Return the inner-race contact forces (n, Nb), N."""
+        nb = self.n_rollers
+        return self.table[:, L.O_RHO + nb:L.O_RHO + 2 * nb]
+
+    @property
+    def q_out(self) -> np.ndarray:
+        """Return the outer-race contact forces (n, Nb), N (reduced model: q_in itself)."""
+        nb = self.n_rollers
+        if self.table.shape[1] < L.O_RHO + 3 * nb:
+            return self.q_in
+        return self.table[:, L.O_RHO + 2 * nb:L.O_RHO + 3 * nb]
+
+    @property
+    def n_contacts(self) -> np.ndarray:
+        """Return how many rollers touch the inner race, (n,) int."""
+        return self.table[:, L.O_CONTACTS].astype(np.int64)
 
     def __len__(self) -> int:
-        return self.t.shape[0]
+        return self.table.shape[0]
 
     @classmethod
     def concatenate(cls, parts: list) -> 'SimOutput':
         """Join outputs of consecutive advance() calls."""
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                      for f in fields(cls)})
+        return cls(np.concatenate([p.table for p in parts]), parts[0].n_rollers)
 
     def as_arrays(self) -> dict:
         """Return the outputs as a dict of arrays."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return {name: getattr(self, name) for name in self.FIELDS}
 
 
 def pack_constants(params: BearingParams) -> np.ndarray:
@@ -80,6 +113,7 @@ def pack_constants(params: BearingParams) -> np.ndarray:
     c[L.C_DT] = params.dt_s
     c[L.C_CAGE_RATIO] = cage_speed_ratio(params)
     c[L.C_LIMIT] = DIVERGENCE_LIMIT_FRACTION_OF_ROLLER_RADIUS * params.roller_radius_m
+    c[L.C_N_ROLLERS] = params.n_rollers
     return c
 
 
@@ -199,15 +233,13 @@ class BearingSimulator:
             self._initial_kernel(self._state, self._consts, self._params.n_rollers,
                                  omega[0], load[0])
             self._at_initial_state = False
-        n_out = n_steps // decimate
         nb = self._params.n_rollers
-        out = _allocate(n_out, nb, self.model == 'reduced')
-        status, done = self._advance_kernel(
-            self._state, self._consts, omega, load, n_steps, decimate,
-            out.t, out.rotor, out.rho, out.q_in, out.q_out, out.angles, out.n_contacts,
-            self._counters)
+        force_blocks = 2 if self.model == 'full' else 1
+        table = np.empty((n_steps // decimate, L.N_FIXED_COLUMNS + (1 + force_blocks) * nb))
+        status, done = self._advance_kernel(self._state, self._consts, omega, load, n_steps,
+                                            decimate, table, self._counters)
         self.steps += done
-        result = out.to_output(done // decimate)
+        result = SimOutput(table[:done // decimate], nb)
         if status != L.STATUS_OK:
             self.status = 'failed'
             self.message = _STATUS_TEXT[status]
@@ -245,32 +277,3 @@ def _per_step(name: str, value, n_steps: int) -> np.ndarray:
     if bad.any():
         raise ParameterError(name, float(arr[bad][0]), 'must be finite and >= 0')
     return arr
-
-
-@dataclass
-class _OutputBuffers:
-    t: np.ndarray
-    rotor: np.ndarray
-    rho: np.ndarray
-    q_in: np.ndarray
-    q_out: np.ndarray
-    angles: np.ndarray
-    n_contacts: np.ndarray
-
-    def to_output(self, n: int) -> SimOutput:
-        r = self.rotor[:n]
-        return SimOutput(t=self.t[:n], x=r[:, L.O_X], y=r[:, L.O_Y], vx=r[:, L.O_VX],
-                         vy=r[:, L.O_VY], ax=r[:, L.O_AX], ay=r[:, L.O_AY], rho=self.rho[:n],
-                         q_in=self.q_in[:n], q_out=self.q_out[:n],
-                         theta_shaft=self.angles[:n, 0], theta_cage=self.angles[:n, 1],
-                         n_contacts=self.n_contacts[:n])
-
-
-def _allocate(n_out: int, nb: int, shared_forces: bool) -> _OutputBuffers:
-    # Massless rollers (reduced model) carry one force at both races: one array serves both.
-    q_in = np.empty((n_out, nb))
-    return _OutputBuffers(t=np.empty(n_out), rotor=np.empty((n_out, L.N_ROTOR_COLUMNS)),
-                          rho=np.empty((n_out, nb)), q_in=q_in,
-                          q_out=q_in if shared_forces else np.empty((n_out, nb)),
-                          angles=np.empty((n_out, 2)),
-                          n_contacts=np.empty(n_out, dtype=np.int64))

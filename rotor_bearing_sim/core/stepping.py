@@ -3,7 +3,7 @@
 from .jit import kernel
 from .kinematics import advance_angles, roller_directions, unbalance_force
 from .layout import (C_GRAVITY, C_MASS, K_NEWTON_MAX, K_NEWTON_TOTAL, K_NONCONVERGED, O_AX,
-                     O_AY, O_VX, O_VY, O_X, O_Y)
+                     O_AY, O_CAGE, O_CONTACTS, O_SHAFT, O_T, O_VX, O_VY, O_X, O_Y)
 
 
 @kernel(inline='always')
@@ -39,15 +39,15 @@ def count_newton(counters, iterations, converged):
 
 
 @kernel(inline='always')
-def store_rotor_output(out_t, out_rotor, out_angles, i, t, x, y, vx, vy, ax, ay,
-                       phi_shaft, phi_cage):
-    """Write row i of the time, rotor and angle outputs."""
-    out_t[i] = t
-    out_rotor[i, O_X] = x
-    out_rotor[i, O_Y] = y
-    out_rotor[i, O_VX] = vx
-    out_rotor[i, O_VY] = vy
-    out_rotor[i, O_AX] = ax
-    out_rotor[i, O_AY] = ay
-    out_angles[i, 0] = phi_shaft
-    out_angles[i, 1] = phi_cage
+def store_outputs(out, i, t, x, y, vx, vy, ax, ay, phi_shaft, phi_cage, contacts):
+    """Write the fixed columns of row i of the output table (see layout)."""
+    out[i, O_T] = t
+    out[i, O_X] = x
+    out[i, O_Y] = y
+    out[i, O_VX] = vx
+    out[i, O_VY] = vy
+    out[i, O_AX] = ax
+    out[i, O_AY] = ay
+    out[i, O_SHAFT] = phi_shaft
+    out[i, O_CAGE] = phi_cage
+    out[i, O_CONTACTS] = contacts

@@ -12,8 +12,6 @@ from ..core import BearingParams, BearingSimulator, ParameterError, SimOutput
 
 # Chunk of steps per kernel call: bounds memory of the per-step outputs, ~30 MB at Nb = 8.
 CHUNK_STEPS = 100_000
-NPZ_ARRAYS = ('t', 'x', 'y', 'vx', 'vy', 'ax', 'ay', 'rho', 'q_in', 'q_out', 'theta_cage',
-              'theta_shaft', 'n_contacts')
 
 
 def run_simulation(params: BearingParams, duration_s: float, decimate: int = 1,
@@ -58,7 +56,7 @@ def save_run(path, output: SimOutput, meta: dict, final_state: np.ndarray) -> Pa
     """Write a run to .npz: the output arrays, `meta` as a JSON string, and `state`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {name: getattr(output, name) for name in NPZ_ARRAYS}
+    arrays = output.as_arrays()
     with open(path, 'wb') as f:
         np.savez_compressed(f, meta=np.array(json.dumps(meta)), state=final_state, **arrays)
     return path
