@@ -1,11 +1,11 @@
 """
 Read a recording into numpy arrays, fast, including unfinished (truncated) files.
 
-The file is scanned linearly record by record (no summary needed), so a file cut by SIGKILL or
-power loss is read up to its last complete chunk; ``Recording.recovery`` says how much was
-recovered. PointCloud2 payloads are decoded per topic with numpy: the CDR header of the first
-block fixes the layout, later blocks with an identical header (only the stamp differs) are
-sliced at the same offset, joined per chunk and viewed as one structured array.
+The records come from mcap's StreamReader, a linear pass that needs no summary, so a file cut
+by SIGKILL or power loss is read up to its last complete chunk; ``Recording.recovery`` says
+how much was recovered. PointCloud2 payloads are decoded per topic with numpy: the CDR header
+of the first block fixes the layout, later blocks with an identical header (only the stamp
+differs) are sliced at the same offset, joined per chunk and viewed as one structured array.
 """
 
 from dataclasses import dataclass, field
@@ -16,23 +16,28 @@ import struct
 from typing import Dict, List, Optional, Tuple
 import warnings
 
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, McapError
+from mcap.reader import make_reader
+from mcap.records import Channel as ChannelRecord, Chunk, Footer, Header, Message, Metadata
+from mcap.records import Schema
+from mcap.stream_reader import breakup_chunk, MAGIC_SIZE, read_magic, StreamReader
 import numpy as np
 import zstandard
 
-MAGIC = b'\x89MCAP0\r\n'
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
 POINTCLOUD2 = 'sensor_msgs/msg/PointCloud2'
 FLOAT64_MSG = 'std_msgs/msg/Float64'
 RUN_METADATA_NAME = 'rotor_bearing_sim'
 VIBRATION_FIELDS = ('t', 'x', 'y', 'vx', 'vy', 'ax', 'ay')
 # PointField datatype -> numpy base type
 _POINTFIELD_TYPES = {1: 'i1', 2: 'u1', 3: 'i2', 4: 'u2', 5: 'i4', 6: 'u4', 7: 'f4', 8: 'f8'}
-_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
-_RECORD_HEAD = struct.Struct('<BQ')
-_MESSAGE_HEAD = struct.Struct('<HIQQ')
-_CHUNK_HEAD = struct.Struct('<QQQI')
+_U32 = struct.Struct('<I')
 _ROLLER_FIELD_RE = re.compile(r'^(.*?)_?(\d+)$')
+# What damaged bytes raise in mcap's record parsing and chunk decompression (lz4: RuntimeError)
+_DAMAGE = (McapError, ValueError, struct.error, OverflowError, MemoryError, RuntimeError,
+           zstandard.ZstdError)
+# The record types a Recording or a MessageStream uses (StreamReader yields every type)
+_USED = (Header, Schema, ChannelRecord, Metadata, Message)
 
 
 class RecordingReadError(Exception):
@@ -131,21 +136,6 @@ class _TopicData:
     payloads: List[bytes] = field(default_factory=list)        # non-PointCloud2 messages
 
 
-def _string(buf, pos: int) -> Tuple[str, int]:
-    n = _U32.unpack_from(buf, pos)[0]
-    return bytes(buf[pos + 4:pos + 4 + n]).decode('utf-8'), pos + 4 + n
-
-
-def _string_map(buf, pos: int) -> Tuple[Dict[str, str], int]:
-    n = _U32.unpack_from(buf, pos)[0]
-    end, pos, out = pos + 4 + n, pos + 4, {}
-    while pos < end:
-        key, pos = _string(buf, pos)
-        value, pos = _string(buf, pos)
-        out[key] = value
-    return out, end
-
-
 def _align(pos: int, n: int) -> int:
     """Align a CDR payload offset (counted after the 4-byte encapsulation header)."""
     return 4 + (((pos - 4) + n - 1) // n) * n
@@ -224,11 +214,39 @@ def _layout_of(payload) -> _PointCloudLayout:
                              total_length=info['total_length'], dtype=dtype, rows=rows)
 
 
-OP_CHUNK_END = -1  # pseudo opcode: the records of one chunk have all been yielded
+class _WholeReads:
+    """
+    A file as StreamReader's input: a read past the end raises EndOfFile; the offset is kept.
+
+    StreamReader takes a short read as it comes (EndOfFile only at zero bytes), so a record
+    cut by the end of the file would come out short instead of failing.
+    """
+
+    def __init__(self, stream, size: int):
+        self._stream = stream
+        self._size = size
+        self.offset = 0
+
+    def read(self, size: int) -> bytes:
+        """Return the next size bytes; EndOfFile if the file has fewer."""
+        if size < 0:
+            raise ValueError('negative field length at byte %d' % self.offset)
+        if self.offset + size > self._size:
+            raise EndOfFile('record needs bytes up to %d, file ends at %d' % (
+                self.offset + size, self._size))
+        data = self._stream.read(size)
+        self.offset += len(data)
+        if len(data) < size:
+            raise EndOfFile('file ends at byte %d' % self.offset)
+        return data
+
+
+def _reason(error: Exception) -> str:
+    return str(error) or type(error).__name__
 
 
 class _Scan:
-    """A linear pass over an MCAP file's records, entering chunks, stopping at damage."""
+    """A linear pass over an MCAP file with mcap's StreamReader, stopping at damage."""
 
     def __init__(self, path: str):
         self.path = path
@@ -239,82 +257,84 @@ class _Scan:
         self.file_size = 0
         self.chunks = 0
 
-    def records(self):
+    def items(self):
         """
-        Yield (opcode, memoryview of the record body); OP_CHUNK_END after each chunk.
+        Yield (in_chunk, records): a chunk's records in one list, other records one by one.
 
-        The file is streamed record by record through one reused buffer.
+        A chunk is yielded once it is read and unpacked whole; at a cut or damaged record the
+        pass stops and ``problem`` says where and why.
         """
         try:
             size = os.path.getsize(self.path)
-            stream = open(self.path, 'rb', buffering=0)
+            stream = open(self.path, 'rb')
         except OSError as error:
             raise RecordingReadError(self.path, error.strerror or str(error)) from None
         self.file_size = size
         with stream:
-            if size < len(MAGIC):
+            if size < MAGIC_SIZE:
                 raise RecordingReadError(
                     self.path, 'file is empty or too short (%d bytes)' % size)
-            if stream.read(8) != MAGIC:
-                raise RecordingReadError(self.path, 'not an MCAP file (bad magic bytes)')
-            self.channel_message_counts = _summary_message_counts(stream, size)
-            stream.seek(8)
-            yield from self._stream_records(stream, size)
+            source = _WholeReads(stream, size)
+            try:
+                read_magic(ReadDataStream(source))
+            except McapError:
+                raise RecordingReadError(
+                    self.path, 'not an MCAP file (bad magic bytes)') from None
+            self.bytes_read = MAGIC_SIZE
+            summary = _summary(stream)
+            if summary is not None and summary.statistics is not None:
+                self.channel_message_counts = summary.statistics.channel_message_counts
+            stream.seek(MAGIC_SIZE)
+            yield from self._records(source)
         if self.problem:
             self.complete = False
 
-    def _stream_records(self, stream, size: int):
-        """Yield the records, each chunk's records followed by OP_CHUNK_END."""
-        for opcode, payload in self._read_items(stream, size):
-            if opcode == OP_CHUNK:
-                self.chunks += 1
-                yield from payload
-                yield OP_CHUNK_END, None
-            else:
-                yield opcode, payload
-
-    def _read_items(self, stream, size: int):
-        """Yield (opcode, body) per top-level record, a chunk as its checked record list."""
-        decompressor = zstandard.ZstdDecompressor()
-        buffer = bytearray(1 << 16)
-        head = bytearray(9)
-        pos = 8
+    def _records(self, source: _WholeReads):
+        # Chunks come whole (emit_chunks) and are unpacked here by mcap's breakup_chunk: the
+        # records of a chunk are used only once all of it is good, and a chunk's end is
+        # where the per-topic batches are decoded and a MessageStream sorts by log time.
+        records = StreamReader(source, skip_magic=True, emit_chunks=True).records
         try:
-            while pos < size:
-                if pos + 9 > size or stream.readinto(head) != 9:
-                    self.problem = 'file ends inside a record header at byte %d' % pos
-                    break
-                opcode, length = _RECORD_HEAD.unpack_from(head, 0)
-                end = pos + 9 + length
-                if end > size:
-                    self.problem = 'last record (opcode 0x%02x) cut at byte %d of %d' % (
-                        opcode, size, end)
-                    break
-                if length > len(buffer):
-                    buffer = bytearray(max(length, 2 * len(buffer)))
-                body = memoryview(buffer)[:length]
-                if stream.readinto(body) != length:
-                    self.problem = 'file ends inside a record at byte %d' % pos
-                    break
+            while True:
                 try:
-                    if opcode == OP_CHUNK:
-                        records = _decompress_chunk(body, 0, length, decompressor)
-                        item = (OP_CHUNK, list(_iter_records(records)))
-                    elif opcode == OP_FOOTER:
-                        self.complete = end + 8 <= size and stream.read(8) == MAGIC
-                        pos = end + 8
-                        break
-                    else:
-                        item = (opcode, memoryview(bytes(body)))  # the buffer is reused
-                except (ValueError, struct.error, zstandard.ZstdError) as error:
-                    self.problem = 'record at byte %d is corrupt (%s)' % (pos, error)
+                    record = next(records)
+                except StopIteration:
                     break
-                pos = end
-                yield item
+                except EndOfFile as error:
+                    if self.bytes_read < self.file_size:  # else: the end, between records
+                        self.problem = 'last record, at byte %d, is cut (%s)' % (
+                            self.bytes_read, _reason(error))
+                    break
+                except _DAMAGE as error:
+                    self.problem = 'record at byte %d is corrupt (%s)' % (
+                        self.bytes_read, _reason(error))
+                    break
+                if isinstance(record, Chunk):
+                    try:
+                        # its Schema, Channel and Message records; the CRC catches damage
+                        # that decompresses (zstd frames carry no checksum) and would be
+                        # skipped as unknown records
+                        record = breakup_chunk(record, validate_crc=True)
+                    except _DAMAGE as error:
+                        self.problem = 'record at byte %d is corrupt (%s)' % (
+                            self.bytes_read, _reason(error))
+                        break
+                    self.chunks += 1
+                    self.bytes_read = source.offset
+                    yield True, record
+                    continue
+                self.bytes_read = source.offset
+                if isinstance(record, Footer):
+                    read_magic(ReadDataStream(source))
+                    self.bytes_read = source.offset
+                    self.complete = True
+                    break
+                if isinstance(record, _USED):
+                    yield False, [record]
+        except McapError:
+            pass  # no magic after the footer: as a file with no footer
         except OSError as error:
-            self.problem = 'read error at byte %d (%s)' % (pos, error)
-        finally:
-            self.bytes_read = min(pos, size)
+            self.problem = 'read error at byte %d (%s)' % (self.bytes_read, _reason(error))
 
     def recovery(self, messages: int) -> 'Recovery':
         """Return the Recovery summary of the pass."""
@@ -324,114 +344,36 @@ class _Scan:
                                                  'no footer (recording not finished)'))
 
 
-def _summary_records(stream, size: int):
-    """Yield (opcode, body) of a finished file's summary section (nothing if unfinished)."""
-    footer = size - 8 - 29
-    if footer < 8:
-        return
-    stream.seek(footer)
-    tail = stream.read(37)
-    if tail[29:] != MAGIC or tail[0] != OP_FOOTER:
-        return
-    summary_start = _U64.unpack_from(tail, 9)[0]
-    if not 8 < summary_start < footer:
-        return
-    stream.seek(summary_start)
-    view = memoryview(stream.read(footer - summary_start))
-    pos = 0
-    while pos + 9 <= len(view):
-        opcode, length = _RECORD_HEAD.unpack_from(view, pos)
-        if pos + 9 + length > len(view):
-            return
-        yield opcode, view[pos + 9:pos + 9 + length]
-        pos += 9 + length
+def _summary(stream):
+    """Return a finished file's summary section (mcap's reader), None if there is none."""
+    try:
+        stream.seek(0)
+        return make_reader(stream).get_summary()
+    except (OSError,) + _DAMAGE:
+        return None
+
+
+def _schema(record: Schema) -> Tuple[str, str, bytes]:
+    return record.name, record.encoding, record.data
+
+
+def _channel(record: ChannelRecord, schemas: Dict[int, Tuple[str, str, bytes]]) -> 'Channel':
+    schema_name = schemas.get(record.schema_id, ('', '', b''))[0]
+    return Channel(record.id, record.topic, schema_name, record.message_encoding,
+                   record.metadata)
 
 
 def summary_channels(path: str) -> List[Channel]:
     """Return the channels listed in a finished file's summary ([] if none or unfinished)."""
-    schemas: Dict[int, Tuple[str, str, bytes]] = {}
-    channels: List[Channel] = []
     try:
         with open(path, 'rb') as stream:
-            for opcode, body in _summary_records(stream, os.path.getsize(path)):
-                if opcode == OP_SCHEMA:
-                    schema_id, schema = _parse_schema(body)
-                    schemas[schema_id] = schema
-                elif opcode == OP_CHANNEL:
-                    channels.append(_parse_channel(body, schemas))
-    except (OSError, struct.error, ValueError, UnicodeDecodeError):
+            summary = _summary(stream)
+    except OSError:
         return []
-    return channels
-
-
-def _summary_message_counts(stream, size: int) -> Dict[int, int]:
-    """Return the per-channel message counts of a finished file's Statistics, else {}."""
-    try:
-        for opcode, view in _summary_records(stream, size):
-            if opcode == 0x0B:  # Statistics
-                body = 8 + 2 + 4 * 4 + 16
-                n = _U32.unpack_from(view, body)[0]
-                counts = {}
-                for entry in range(body + 4, body + 4 + n, 10):
-                    channel_id, count = struct.unpack_from('<HQ', view, entry)
-                    counts[channel_id] = count
-                return counts
-    except (struct.error, OSError, IndexError):
-        pass
-    return {}
-
-
-def _decompress_chunk(view, body: int, end: int, decompressor):
-    """Return the decompressed records of a chunk record."""
-    _, _, uncompressed_size, _ = _CHUNK_HEAD.unpack_from(view, body)
-    compression, pos = _string(view, body + _CHUNK_HEAD.size)
-    records_length = _U64.unpack_from(view, pos)[0]
-    start = pos + 8
-    if start + records_length > end:
-        raise ValueError('chunk records overrun the chunk')
-    raw = view[start:start + records_length]
-    if compression == 'zstd':
-        records = decompressor.decompress(raw, max_output_size=uncompressed_size)
-    elif compression == '':
-        records = bytes(raw)
-    elif compression == 'lz4':
-        import lz4.frame  # only when such a file appears
-        records = lz4.frame.decompress(bytes(raw))
-    else:
-        raise ValueError('unknown chunk compression %r' % compression)
-    if len(records) != uncompressed_size:
-        raise ValueError('chunk decompressed to %d bytes, not %d' % (
-            len(records), uncompressed_size))
-    return memoryview(records)
-
-
-def _iter_records(view):
-    """Yield (opcode, body) of the records in a chunk's records section."""
-    pos, n = 0, len(view)
-    while pos < n:
-        opcode, length = _RECORD_HEAD.unpack_from(view, pos)
-        body, end = pos + 9, pos + 9 + length
-        if end > n:
-            raise ValueError('chunk record overruns the chunk')
-        yield opcode, view[body:end]
-        pos = end
-
-
-def _parse_schema(view) -> Tuple[int, Tuple[str, str, bytes]]:
-    schema_id = _U16.unpack_from(view, 0)[0]
-    name, pos = _string(view, 2)
-    encoding, pos = _string(view, pos)
-    n = _U32.unpack_from(view, pos)[0]
-    return schema_id, (name, encoding, bytes(view[pos + 4:pos + 4 + n]))
-
-
-def _parse_channel(view, schemas) -> 'Channel':
-    channel_id, schema_id = struct.unpack_from('<HH', view, 0)
-    topic, pos = _string(view, 4)
-    encoding, pos = _string(view, pos)
-    metadata, _ = _string_map(view, pos)
-    schema_name = schemas.get(schema_id, ('', '', b''))[0]
-    return Channel(channel_id, topic, schema_name, encoding, metadata)
+    if summary is None:
+        return []
+    schemas = {schema_id: _schema(s) for schema_id, s in summary.schemas.items()}
+    return [_channel(c, schemas) for c in summary.channels.values()]
 
 
 def _uniform_base(dtype: np.dtype) -> Optional[np.dtype]:
@@ -466,16 +408,17 @@ class Recording:
         self._expected_counts = scan.channel_message_counts
         batches: Dict[int, List] = {}
         try:
-            for opcode, view in scan.records():
+            for in_chunk, records in scan.items():
                 if self._expected_counts is not scan.channel_message_counts:
                     self._expected_counts = scan.channel_message_counts
-                if opcode == OP_MESSAGE:
-                    channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(view, 0)
-                    batches.setdefault(channel_id, []).append((log_time, view[22:]))
-                elif opcode == OP_CHUNK_END:
+                for record in records:
+                    if type(record) is Message:
+                        batches.setdefault(record.channel_id, []).append(
+                            (record.log_time, record.data))
+                    else:
+                        self._read_record(record)
+                if in_chunk:
                     self._flush(batches)
-                else:
-                    self._read_record(opcode, view)
             self._flush(batches)
         except (ValueError, struct.error, UnicodeDecodeError) as error:
             scan.problem = 'undecodable data after byte %d (%s)' % (scan.bytes_read, error)
@@ -491,20 +434,17 @@ class Recording:
             self._add_messages(channel_id, messages)
         batches.clear()
 
-    def _read_record(self, opcode: int, view) -> None:
-        if opcode == OP_HEADER:
-            self.profile, pos = _string(view, 0)
-            self.library, _ = _string(view, pos)
-        elif opcode == OP_SCHEMA:
-            schema_id, schema = _parse_schema(view)
-            self.schemas[schema_id] = schema
-        elif opcode == OP_CHANNEL:
-            channel = _parse_channel(view, self.schemas)
+    def _read_record(self, record) -> None:
+        kind = type(record)
+        if kind is Header:
+            self.profile, self.library = record.profile, record.library
+        elif kind is Schema:
+            self.schemas[record.id] = _schema(record)
+        elif kind is ChannelRecord:
+            channel = _channel(record, self.schemas)
             self.channels.setdefault(channel.channel_id, channel)
-        elif opcode == OP_METADATA:
-            name, pos = _string(view, 0)
-            metadata, _ = _string_map(view, pos)
-            self.metadata.append((name, metadata))
+        elif kind is Metadata:
+            self.metadata.append((record.name, record.metadata))
 
     def _add_messages(self, channel_id: int, messages: List) -> None:
         channel = self.channels.get(channel_id)
@@ -521,7 +461,7 @@ class Recording:
             layout = data.layout = _layout_of(messages[0][1])
             expected = self._expected_counts.get(channel_id, 0)
             data.data.reserve(expected * layout.data_length)
-        payloads = [payload for _, payload in messages]
+        payloads = [memoryview(payload) for _, payload in messages]  # slices without copies
         data.log_times.extend(log_time for log_time, _ in messages)
         regular = np.fromiter((len(p) == layout.total_length for p in payloads), dtype=bool,
                               count=len(payloads))
@@ -758,27 +698,27 @@ class MessageStream:
     def __iter__(self):
         """Yield the messages."""
         pending = []
-        for opcode, view in self._scan.records():
-            if opcode == OP_MESSAGE:
-                channel_id, _, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, 0)
-                channel = self.channels.get(channel_id)
-                if channel is None:
-                    continue  # no channel record readable for it: cannot be played
-                if self.topics is None or channel.topic in self.topics:
-                    pending.append((log_time, len(pending), channel, publish_time,
-                                    bytes(view[22:])))
-            elif opcode == OP_CHUNK_END:
+        for in_chunk, records in self._scan.items():
+            for record in records:
+                kind = type(record)
+                if kind is Message:
+                    channel = self.channels.get(record.channel_id)
+                    if channel is None:
+                        continue  # no channel record readable for it: cannot be played
+                    if self.topics is None or channel.topic in self.topics:
+                        pending.append((record.log_time, len(pending), channel,
+                                        record.publish_time, record.data))
+                elif kind is Schema:
+                    self.schemas[record.id] = _schema(record)
+                elif kind is ChannelRecord:
+                    channel = _channel(record, self.schemas)
+                    self.channels.setdefault(channel.channel_id, channel)
+            if in_chunk:
                 pending.sort(key=lambda m: (m[0], m[1]))
                 for log_time, _, channel, publish_time, payload in pending:
                     self.messages += 1
                     yield channel, log_time, publish_time, payload
                 pending = []
-            elif opcode == OP_SCHEMA:
-                schema_id, schema = _parse_schema(view)
-                self.schemas[schema_id] = schema
-            elif opcode == OP_CHANNEL:
-                channel = _parse_channel(view, self.schemas)
-                self.channels.setdefault(channel.channel_id, channel)
         for log_time, _, channel, publish_time, payload in sorted(
                 pending, key=lambda m: (m[0], m[1])):
             self.messages += 1
