@@ -11,12 +11,13 @@ import math
 import numpy as np
 
 from .jit import kernel
-from .kinematics import hertz, roller_directions, roller_offsets, unbalance_force
-from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_MASS, C_OUTER_REACH,
-                     C_PITCH_RADIUS, C_ROLLER_DAMPING, C_ROLLER_MASS, C_WAVE_LOBES, NEWTON_MAXITER,
-                     NEWTON_TOL_M, O_RHO, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME,
-                     STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
-from .stepping import begin_step, count_newton, step_value, store_outputs
+from .kinematics import hertz, roller_directions
+from .layout import (C_CAGE_RATIO, C_DAMPING, C_DT, C_GRAVITY, C_K, C_LIMIT, C_MASS, C_N_ROLLERS,
+                     C_OUTER_REACH, C_PITCH_RADIUS, C_ROLLER_DAMPING, C_ROLLER_MASS,
+                     NEWTON_MAXITER, NEWTON_TOL_M, O_RHO, S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE,
+                     S_TIME, STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
+from .stepping import (begin_step, count_newton, external_force, geometry_buffers, step_value,
+                       store_outputs)
 
 
 @kernel(inline='always')
@@ -85,15 +86,11 @@ def contact_forces_full(q, cos_t, sin_t, wave_in, wave_out, consts, omega_cage,
 
 
 @kernel
-def initial_accelerations_full(state, consts, n_rollers, omega_shaft, load):
+def initial_accelerations_full(state, consts, omega_shaft, load):
     """Set the accelerations in state from the equations of motion at the current state."""
-    nb = n_rollers
+    nb = int(consts[C_N_ROLLERS])
     n = nb + 2
-    offsets = roller_offsets(nb, consts[C_WAVE_LOBES])
-    cos_t = np.empty(nb)
-    sin_t = np.empty(nb)
-    wave_in = np.empty(nb)
-    wave_out = np.empty(nb)
+    offsets, cos_t, sin_t, wave_in, wave_out = geometry_buffers(consts)
     roller_directions(state[S_CAGE_ANGLE], state[S_SHAFT_ANGLE], offsets, consts,
                       cos_t, sin_t, wave_in, wave_out)
     force = np.empty(n)
@@ -105,11 +102,9 @@ def initial_accelerations_full(state, consts, n_rollers, omega_shaft, load):
     contact_forces_full(q, cos_t, sin_t, wave_in, wave_out, consts,
                         consts[C_CAGE_RATIO] * omega_shaft, force, q_in, q_out, tangent,
                         np.zeros((2, 2 * nb)))
-    phi_s = state[S_SHAFT_ANGLE]
     mass = consts[C_MASS]
     m_r = consts[C_ROLLER_MASS]
-    ext_x, ext_y = unbalance_force(phi_s, consts)
-    ext_y -= mass * consts[C_GRAVITY] + load
+    ext_x, ext_y = external_force(state[S_SHAFT_ANGLE], load, consts)
     a = state[S_DOF + 2 * n:S_DOF + 3 * n]
     a[0] = (ext_x - consts[C_DAMPING] * v[0] - force[0]) / mass
     a[1] = (ext_y - consts[C_DAMPING] * v[1] - force[1]) / mass
@@ -144,11 +139,7 @@ def advance_full(state, consts, omega_shaft, load, n_steps, decimate, out, count
     pitch = consts[C_PITCH_RADIUS]
     a0 = 4.0 / (dt * dt)
     a1 = 2.0 / dt
-    offsets = roller_offsets(nb, consts[C_WAVE_LOBES])
-    cos_t = np.empty(nb)
-    sin_t = np.empty(nb)
-    wave_in = np.empty(nb)
-    wave_out = np.empty(nb)
+    offsets, cos_t, sin_t, wave_in, wave_out = geometry_buffers(consts)
     force = np.empty(n)
     q_in = np.empty(nb)
     q_out = np.empty(nb)

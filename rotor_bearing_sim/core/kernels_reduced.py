@@ -10,12 +10,12 @@ import math
 import numpy as np
 
 from .jit import kernel
-from .kinematics import hertz, roller_directions, roller_offsets, unbalance_force
-from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_GRAVITY, C_K_SERIES, C_LIMIT, C_MASS,
-                     C_N_ROLLERS, C_OUTER_REACH, C_WAVE_LOBES, NEWTON_MAXITER, NEWTON_TOL_M, O_RHO,
-                     S_CAGE_ANGLE, S_DOF, S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE, STATUS_OK,
-                     STATUS_OUT_OF_BEARING)
-from .stepping import begin_step, count_newton, step_value, store_outputs
+from .kinematics import hertz, roller_directions
+from .layout import (C_CLEARANCE, C_DAMPING, C_DT, C_K_SERIES, C_LIMIT, C_MASS, C_N_ROLLERS,
+                     C_OUTER_REACH, NEWTON_MAXITER, NEWTON_TOL_M, O_RHO, S_CAGE_ANGLE, S_DOF,
+                     S_SHAFT_ANGLE, S_TIME, STATUS_NONFINITE, STATUS_OK, STATUS_OUT_OF_BEARING)
+from .stepping import (begin_step, count_newton, external_force, geometry_buffers, step_value,
+                       store_outputs)
 
 
 @kernel(inline='always')
@@ -60,14 +60,11 @@ def contact_forces_reduced(x, y, cos_t, sin_t, wave_in, wave_out, consts, q_j, o
 
 
 @kernel
-def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
+def initial_accelerations_reduced(state, consts, omega_shaft, load):
     """Set the accelerations in state from the equations of motion at the current state."""
     # omega_shaft is unused: massless rollers have no centrifugal term.
-    offsets = roller_offsets(n_rollers, consts[C_WAVE_LOBES])
-    cos_t = np.empty(n_rollers)
-    sin_t = np.empty(n_rollers)
-    wave_in = np.empty(n_rollers)
-    wave_out = np.empty(n_rollers)
+    n_rollers = int(consts[C_N_ROLLERS])
+    offsets, cos_t, sin_t, wave_in, wave_out = geometry_buffers(consts)
     roller_directions(state[S_CAGE_ANGLE], state[S_SHAFT_ANGLE], offsets, consts,
                       cos_t, sin_t, wave_in, wave_out)
     q_j = np.empty(n_rollers)
@@ -77,8 +74,7 @@ def initial_accelerations_reduced(state, consts, n_rollers, omega_shaft, load):
     fx, fy, _ = contact_forces_reduced(state[S_DOF], state[S_DOF + 1], cos_t, sin_t, wave_in,
                                        wave_out, consts, q_j, overlap, tangent, anchors)
     mass = consts[C_MASS]
-    ext_x, ext_y = unbalance_force(state[S_SHAFT_ANGLE], consts)
-    ext_y -= mass * consts[C_GRAVITY] + load
+    ext_x, ext_y = external_force(state[S_SHAFT_ANGLE], load, consts)
     state[S_DOF + 4] = (ext_x - consts[C_DAMPING] * state[S_DOF + 2] - fx) / mass
     state[S_DOF + 5] = (ext_y - consts[C_DAMPING] * state[S_DOF + 3] - fy) / mass
 
@@ -104,11 +100,7 @@ def advance_reduced(state, consts, omega_shaft, load, n_steps, decimate, out, co
     a0 = 4.0 / (dt * dt)
     a1 = 2.0 / dt
     kinertia = a0 * mass + a1 * c
-    offsets = roller_offsets(nb, consts[C_WAVE_LOBES])
-    cos_t = np.empty(nb)
-    sin_t = np.empty(nb)
-    wave_in = np.empty(nb)
-    wave_out = np.empty(nb)
+    offsets, cos_t, sin_t, wave_in, wave_out = geometry_buffers(consts)
     q_j = np.empty(nb)
     overlap = np.empty(nb)
     tangent = np.empty(3)

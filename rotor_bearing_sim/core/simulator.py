@@ -162,8 +162,7 @@ class BearingSimulator:
         state[L.S_DOF] = p.initial_x_m
         state[L.S_DOF + 1] = p.initial_y_m
         state[L.S_DOF + 2:L.S_DOF + n] = p.pitch_radius_m
-        self._initial_kernel(state, self._consts, p.n_rollers, rpm_to_rad_s(p.speed_rpm),
-                             p.load_n)
+        self._initial_kernel(state, self._consts, rpm_to_rad_s(p.speed_rpm), p.load_n)
         return state
 
     def reset(self) -> None:
@@ -230,8 +229,7 @@ class BearingSimulator:
         omega = _per_step('speed_rpm', speed_rpm, n_steps) * RAD_S_PER_RPM
         load = _per_step('load_n', self._params.load_n if load_n is None else load_n, n_steps)
         if self._at_initial_state and n_steps:
-            self._initial_kernel(self._state, self._consts, self._params.n_rollers,
-                                 omega[0], load[0])
+            self._initial_kernel(self._state, self._consts, omega[0], load[0])
             self._at_initial_state = False
         nb = self._params.n_rollers
         force_blocks = 2 if self.model == 'full' else 1

@@ -1,15 +1,33 @@
 """Jitted pieces of a Newmark step that both models share: inputs, angles, counters, outputs."""
 
+import numpy as np
+
 from .jit import kernel
-from .kinematics import advance_angles, roller_directions, unbalance_force
-from .layout import (C_GRAVITY, C_MASS, K_NEWTON_MAX, K_NEWTON_TOTAL, K_NONCONVERGED, O_AX,
-                     O_AY, O_CAGE, O_CONTACTS, O_SHAFT, O_T, O_VX, O_VY, O_X, O_Y)
+from .kinematics import advance_angles, roller_directions, roller_offsets, unbalance_force
+from .layout import (C_GRAVITY, C_MASS, C_N_ROLLERS, C_WAVE_LOBES, K_NEWTON_MAX,
+                     K_NEWTON_TOTAL, K_NONCONVERGED, O_AX, O_AY, O_CAGE, O_CONTACTS, O_SHAFT,
+                     O_T, O_VX, O_VY, O_X, O_Y)
 
 
 @kernel(inline='always')
 def step_value(values, step):
     """Return values[step], or values[0] for a length-1 array that holds for the whole call."""
     return values[step] if values.shape[0] > 1 else values[0]
+
+
+@kernel
+def geometry_buffers(consts):
+    """Return (offsets, cos_t, sin_t, wave_in, wave_out): roller offsets and their work arrays."""
+    nb = int(consts[C_N_ROLLERS])
+    return (roller_offsets(nb, consts[C_WAVE_LOBES]), np.empty(nb), np.empty(nb),
+            np.empty(nb), np.empty(nb))
+
+
+@kernel(inline='always')
+def external_force(phi_shaft, load, consts):
+    """Return the external force (x, y) on the rotor: unbalance, weight, radial load W, N."""
+    ext_x, ext_y = unbalance_force(phi_shaft, consts)
+    return ext_x, ext_y - (consts[C_MASS] * consts[C_GRAVITY] + load)
 
 
 @kernel(inline='always')
@@ -23,8 +41,7 @@ def begin_step(phi_shaft, phi_cage, omega_shaft, load, consts, offsets, cos_t, s
     """
     phi_shaft, phi_cage = advance_angles(phi_shaft, phi_cage, omega_shaft, consts)
     roller_directions(phi_cage, phi_shaft, offsets, consts, cos_t, sin_t, wave_in, wave_out)
-    ext_x, ext_y = unbalance_force(phi_shaft, consts)
-    ext_y -= consts[C_MASS] * consts[C_GRAVITY] + load
+    ext_x, ext_y = external_force(phi_shaft, load, consts)
     return phi_shaft, phi_cage, ext_x, ext_y
 
 
