@@ -169,24 +169,25 @@ class NodeRecording:
 
     def on_publish(self, topic: str, msg, sim_time_ns: int) -> None:
         """Record a message the node has just published (same object; cheap)."""
-        recorder = self._recorder
-        if recorder is None or not recorder.running:
-            return
-        resolved = self._resolved.get(topic)
-        if resolved is None:
-            resolved = self._resolved[topic] = self._resolve(topic)
-        if resolved in self._selected:
+        recorder, resolved = self._running_recorder(topic)
+        if recorder is not None and resolved in self._selected:
             recorder.record(resolved, msg, sim_time_ns)
 
     def on_command(self, topic: str, msg, sim_time_ns: int) -> None:
         """Record a command (speed_cmd, load_cmd) at the sim time it took effect."""
+        recorder, resolved = self._running_recorder(topic)
+        if recorder is not None:
+            recorder.record_command(resolved, msg, sim_time_ns)
+
+    def _running_recorder(self, topic: str):
+        """Return (recorder, resolved topic name), or (None, None) when not recording."""
         recorder = self._recorder
         if recorder is None or not recorder.running:
-            return
+            return None, None
         resolved = self._resolved.get(topic)
         if resolved is None:
             resolved = self._resolved[topic] = self._resolve(topic)
-        recorder.record_command(resolved, msg, sim_time_ns)
+        return recorder, resolved
 
     def status(self) -> Dict[str, str]:
         """Return the recording state for the node's diagnostics (str -> str)."""
