@@ -157,18 +157,22 @@ def test_reference_is_converged(params, model):
         assert diff < REL_TOL / 100.0, f'row {row}: LSODA vs DOP853 {diff:.2e}'
 
 
-@pytest.mark.parametrize('race', ['none', 'outer', 'inner'])
-@pytest.mark.parametrize('model', ['reduced', 'full'])
-def test_core_matches_newmark_twin(params, model, race):
-    """At the production step the core equals an independent Newmark of the same equations."""
-    p = params.replace(wavy_race=race, dt_s=PRODUCTION_DT_S)
+def _twin_error(p, model: str) -> float:
+    """Return the largest core-vs-twin difference over TWIN_STEPS, as a fraction of the ptp."""
     out, _ = run_core(p, model, TWIN_STEPS * PRODUCTION_DT_S, SPEED_RPM)
     twin = newmark_reference(ReferenceModel(p, speed_rpm=SPEED_RPM), model, TWIN_STEPS,
                              PRODUCTION_DT_S)
     core = np.column_stack([out.x, out.y] + ([out.rho] if model == 'full' else []))
-    err = np.max(np.abs(core - twin), axis=0) / np.ptp(twin, axis=0)
-    print(model, race, 'twin max rel error', err.max())
-    assert err.max() < TWIN_REL_TOL
+    return float((np.max(np.abs(core - twin), axis=0) / np.ptp(twin, axis=0)).max())
+
+
+@pytest.mark.parametrize('race', ['none', 'outer', 'inner'])
+@pytest.mark.parametrize('model', ['reduced', 'full'])
+def test_core_matches_newmark_twin(params, model, race):
+    """At the production step the core equals an independent Newmark of the same equations."""
+    err = _twin_error(params.replace(wavy_race=race, dt_s=PRODUCTION_DT_S), model)
+    print(model, race, 'twin max rel error', err)
+    assert err < TWIN_REL_TOL
 
 
 def test_newmark_twin_detects_one_percent_stiffness(params):
@@ -224,11 +228,7 @@ def _variant_id(variant):
 @pytest.mark.parametrize('model', ['reduced', 'full'])
 def test_variants_match_newmark_twin(params, model, variant):
     """Other Nb, N_w != Nb and an unbalance force: the core equals the independent twin."""
-    p = params.replace(dt_s=PRODUCTION_DT_S, speed_rpm=SPEED_RPM, **variant)
-    out, _ = run_core(p, model, TWIN_STEPS * PRODUCTION_DT_S, SPEED_RPM)
-    twin = newmark_reference(ReferenceModel(p, speed_rpm=SPEED_RPM), model, TWIN_STEPS,
-                             PRODUCTION_DT_S)
-    core = np.column_stack([out.x, out.y] + ([out.rho] if model == 'full' else []))
-    err = np.max(np.abs(core - twin), axis=0) / np.ptp(twin, axis=0)
-    print(model, variant, 'twin max rel error', err.max())
-    assert err.max() < TWIN_REL_TOL
+    err = _twin_error(params.replace(dt_s=PRODUCTION_DT_S, speed_rpm=SPEED_RPM, **variant),
+                      model)
+    print(model, variant, 'twin max rel error', err)
+    assert err < TWIN_REL_TOL

@@ -6,7 +6,7 @@ from .params import BearingParams
 
 
 def rpm_to_rad_s(speed_rpm: float) -> float:
-    """Convert a speed in rev/min to rad/s."""
+    """Convert a speed in rev/min to rad/s (a scalar or an array)."""
     return speed_rpm * 2.0 * math.pi / 60.0
 
 

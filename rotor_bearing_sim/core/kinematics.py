@@ -7,9 +7,9 @@ import numpy as np
 from .jit import kernel
 from .layout import (C_CAGE_RATIO, C_DT, C_UNBALANCE, C_WAVE_AMPLITUDE, C_WAVE_LOBES,
                      C_WAVE_OFFSET, C_WAVY_RACE, WAVY_INNER, WAVY_OUTER)
+from .params import CONTACT_EXPONENT
 
 TWO_PI = 2.0 * math.pi
-CONTACT_EXPONENT = 1.08
 
 
 @kernel

@@ -17,7 +17,6 @@ _KERNELS = {
     'reduced': (advance_reduced, initial_accelerations_reduced),
 }
 _WAVY_CODES = {'none': L.WAVY_NONE, 'outer': L.WAVY_OUTER, 'inner': L.WAVY_INNER}
-RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 # A rotor or roller further than this from its nominal place has left the bearing.
 DIVERGENCE_LIMIT_FRACTION_OF_ROLLER_RADIUS = 0.5
 _STATUS_TEXT = {
@@ -226,7 +225,7 @@ class BearingSimulator:
         if n_steps % decimate:
             raise ParameterError('n_steps', n_steps, f'must be a multiple of decimate = '
                                  f'{decimate}')
-        omega = _per_step('speed_rpm', speed_rpm, n_steps) * RAD_S_PER_RPM
+        omega = rpm_to_rad_s(_per_step('speed_rpm', speed_rpm, n_steps))
         load = _per_step('load_n', self._params.load_n if load_n is None else load_n, n_steps)
         if self._at_initial_state and n_steps:
             self._initial_kernel(self._state, self._consts, omega[0], load[0])
