@@ -52,7 +52,7 @@ def _latest_diag(rig) -> dict:
 def _wait_diag(rig, condition, timeout=10.0) -> dict:
     """Wait until the newest diagnostics satisfy `condition`; return them."""
     ok = rig['probe'].wait_for(lambda: rig['diags'] and condition(_latest_diag(rig)), timeout)
-    assert ok, (_latest_diag(rig), rig['node'].output()[-3000:])
+    assert ok, (str(_latest_diag(rig)), rig['node'].output()[-3000:])
     return _latest_diag(rig)
 
 
@@ -186,17 +186,30 @@ def test_reset_restores_the_initial_state_without_a_gap(rig):
     _assert_no_gap(rig['vib'])
 
 
-def test_speed_ramp_script_drives_the_node(rig):
-    """speed_ramp publishes its profile to speed_cmd; the node follows it to the end value."""
-    ramp = NodeProcess(DOMAIN_ID, module='rotor_bearing_sim.node.speed_ramp',
-                       args=['--rate', '50', 'points', '0:1000', '0.4:1200'])
+def _run_speed_ramp(rig, *args: str) -> None:
+    """Run the speed_ramp script with `args` to its end; check it exited 0 and quietly."""
+    ramp = NodeProcess(DOMAIN_ID, module='rotor_bearing_sim.node.speed_ramp', args=args)
     try:
         assert rig['probe'].wait_for(lambda: ramp.proc.poll() is not None, 20.0), ramp.output()
         assert ramp.proc.returncode == 0, ramp.output()
+        assert 'not acknowledged' not in ramp.output()
     finally:
         ramp.stop()
+
+
+def test_speed_ramp_script_drives_the_node(rig):
+    """speed_ramp publishes its profile to speed_cmd; the node follows it to the end value."""
+    _run_speed_ramp(rig, '--rate', '50', 'points', '0:1000', '0.4:1200')
     d = _wait_diag(rig, lambda d: float(d['speed_actual_rpm']) == 1200.0)
     assert float(d['speed_target_rpm']) == 1200.0
+
+
+def test_speed_ramp_last_command_survives_the_exit(rig):
+    """A one-point profile is published once and the script exits: the node still gets it."""
+    for rpm in (1100.0, 1000.0):
+        _run_speed_ramp(rig, 'points', f'0:{rpm}')
+        d = _wait_diag(rig, lambda d: float(d['speed_actual_rpm']) == rpm)
+        assert float(d['speed_target_rpm']) == rpm
 
 
 def test_divergence_is_an_error_the_node_keeps_serving_and_reset_recovers(rig):

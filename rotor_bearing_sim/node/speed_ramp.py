@@ -10,7 +10,8 @@ Profiles are piecewise linear in (time, rpm) points, time in seconds from the st
 
 Time is the node clock: wall time, or sim time with `--ros-args -p use_sim_time:=true`.
 The profile starts once `speed_cmd` has a subscriber (or after `--wait` s) and is
-sampled at `--rate` Hz until its last point.
+sampled at `--rate` Hz until its last point. It exits once the subscribers have
+acknowledged the last command (at most 5 s later), so a lost packet is resent.
 """
 
 import argparse
@@ -21,6 +22,7 @@ import time
 from typing import List, Optional, Sequence, Tuple
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -30,6 +32,7 @@ from std_msgs.msg import Float64
 import yaml
 
 NS_PER_S = 1_000_000_000
+ACK_TIMEOUT_S = 5.0             # longer than the DDS heartbeat period
 
 
 class SpeedProfile:
@@ -174,6 +177,13 @@ class SpeedRampNode(Node):
         if t >= self.profile.duration_s:
             self.done = True
 
+    def wait_delivered(self, timeout_s: float = ACK_TIMEOUT_S) -> bool:
+        """Wait until every subscriber has acknowledged what was published; False on timeout."""
+        # A sample dropped by the transport is resent only while the writer lives, so
+        # exiting right after the last publish could lose the profile's end speed.
+        # Readers acknowledge on the writer's heartbeat (every 3 s in Fast DDS).
+        return self._pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * NS_PER_S)))
+
 
 def main(args=None) -> int:
     """Run speed_ramp: parse the profile, publish it, exit 0 at its end."""
@@ -190,6 +200,9 @@ def main(args=None) -> int:
         node = SpeedRampNode(profile, parsed.rate, parsed.topic, parsed.wait)
         while rclpy.ok() and not node.done:
             rclpy.spin_once(node, timeout_sec=0.1)
+        if node.done and not node.wait_delivered():
+            node.get_logger().warning('the last speed command was not acknowledged within '
+                                      f'{ACK_TIMEOUT_S:g} s')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:
