@@ -110,6 +110,7 @@ def test_same_messages_order_and_timing(recording, listener, rate):
     proc = _replay(recording, '--rate', str(rate))
     code, _, err = _finish(proc)
     assert code == 0, err
+    assert 'acknowledged' not in err       # the subscribers acknowledged before the exit
     reliable = [p for t, _, p in expected if t != FORCES]
     assert wait_for(lambda: listener.count(VIB) + listener.count(CMD) >= len(reliable), 10.0)
     for topic in (VIB, CMD):
@@ -200,6 +201,13 @@ def test_unreadable_file_one_line_error(tmp_path, content):
     assert code == 1
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'bad.mcap' in lines[0] and 'Traceback' not in err
+
+
+def test_negative_ack_timeout_is_refused(recording):
+    """--ack-timeout below 0: exit 1, one line naming the value and the limit."""
+    code, _, err = _finish(_replay(recording, '--ack-timeout', '-1', wait=False))
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 1 and lines == ['mcap_replay: error: --ack-timeout -1.0 must be >= 0 s']
 
 
 def test_plays_foreign_ros2_mcap(tmp_path):

@@ -7,6 +7,8 @@ Like ``ros2 bag play`` without the ros2 CLI: --rate, --loop, --start-offset, --t
 installed are skipped with a warning). Payloads are published as recorded (serialized CDR), so
 nothing is decoded on the way. An unfinished or damaged file plays up to its last complete
 chunk; an unreadable one is a one-line error (exit 1). SIGINT and SIGTERM stop at once (exit 0).
+At the end it waits (--ack-timeout, default 5 s) until the subscribers have acknowledged the
+reliable topics, so the last messages are not lost with the publishers.
 """
 
 import argparse
@@ -28,6 +30,7 @@ import yaml
 
 DEFAULT_CLOCK_HZ = 40.0  # as ros2 bag play --clock
 WAIT_TIMEOUT_S = 10.0
+ACK_TIMEOUT_S = 5.0       # longer than the DDS heartbeat period
 _INFINITE_SEC = 9223372036  # rmw's RMW_DURATION_INFINITE seconds part
 _HISTORY = {'keep_last': HistoryPolicy.KEEP_LAST, 'keep_all': HistoryPolicy.KEEP_ALL,
             'system_default': HistoryPolicy.SYSTEM_DEFAULT}
@@ -210,6 +213,22 @@ class Player:
             self.published += 1
         return stream
 
+    def wait_all_acked(self, timeout_s: float) -> List[str]:
+        """Wait until subscribers acknowledged every message; return the topics still unacked."""
+        # A message the transport dropped is resent only while its publisher lives; readers
+        # acknowledge on the writer's heartbeat (every 3 s in Fast DDS). Best-effort
+        # publishers count as acknowledged at once.
+        deadline = time.monotonic() + timeout_s
+        unacked = []
+        for pub in self._publishers.values():
+            left_ns = max(0, int((deadline - time.monotonic()) * 1e9))
+            while not pub.wait_for_all_acked(Duration(nanoseconds=min(left_ns, 100_000_000))):
+                left_ns = int((deadline - time.monotonic()) * 1e9)
+                if left_ns <= 0 or self.stop_event.is_set():
+                    unacked.append(pub.topic_name)
+                    break
+        return unacked
+
     def play(self) -> List[MessageStream]:
         """Play (repeatedly with loop) until the end or a stop; return the passes."""
         passes = []
@@ -236,6 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--wait-for-subscribers', action='store_true',
                         help='before the first message of a topic, wait (up to %.0f s) for a '
                         'subscriber to match' % WAIT_TIMEOUT_S)
+    parser.add_argument('--ack-timeout', type=float, default=ACK_TIMEOUT_S, metavar='S',
+                        help='at the end, wait up to S s for subscribers to acknowledge the '
+                        'reliable topics, so a lost packet is resent (default %.0f; 0: '
+                        'exit at once)' % ACK_TIMEOUT_S)
     return parser
 
 
@@ -255,11 +278,17 @@ def main(args=None) -> int:
     node = rclpy.create_node('mcap_replay')
     code = 0
     try:
+        if not options.ack_timeout >= 0.0:
+            raise ReplayError('--ack-timeout %r must be >= 0 s' % options.ack_timeout)
         player = Player(node, options.file, rate=options.rate, loop=options.loop,
                         start_offset_s=options.start_offset, topics=options.topics,
                         clock_hz=options.clock, wait_for_subscribers=options.wait_for_subscribers,
                         stop_event=stop)
         passes = player.play()
+        if options.ack_timeout > 0.0 and not stop.is_set():
+            for topic in player.wait_all_acked(options.ack_timeout):
+                node.get_logger().warning("'%s': not every message was acknowledged within "
+                                          '%g s' % (topic, options.ack_timeout))
         recovery = passes[-1].recovery() if passes else None
         if recovery is not None and not recovery.complete:
             node.get_logger().warning('%s: %s' % (options.file, recovery.describe()))
