@@ -142,10 +142,12 @@ def fake_node_main(argv) -> int:
         forces, _, _ = block_message(FORCE_FIELDS, FORCE_RATE_HZ, k,
                                      rng=np.random.default_rng(10_000_000 + k))
         end_ns = stamp_ns + int(BLOCK_S * 1e9)
-        vib_pub.publish(vib)
+        # record, then publish, as bearing_node does: a SIGINT landing between the two
+        # may then leave a block recorded but not sent, never sent but not recorded
         recording.on_publish('vibration', vib, end_ns)
-        force_pub.publish(forces)
+        vib_pub.publish(vib)
         recording.on_publish('contact_forces', forces, end_ns)
+        force_pub.publish(forces)
         state['k'] += 1
         status_pub.publish(String(data=repr(recording.status())))
 
