@@ -3,8 +3,11 @@
 from numba import njit
 
 # error_model='numpy': no Python-style zero-division checks in the hot loops (the wrapper
-# validates inputs). No fastmath: it measured slower here, and NaN detection needs IEEE.
-FASTMATH_FLAGS = False
+# validates inputs). Of the fastmath flags only 'contract': a * b + c may become one fused
+# multiply-add, rounded once (as accurate or more), which made both models 20-25 % faster.
+# The other flags reorder sums or assume no NaN/inf, and divergence detection needs IEEE.
+# Numba's cache key does not include these flags: after changing them, delete the cache.
+FASTMATH_FLAGS = {'contract'}
 
 
 def kernel(func=None, *, inline='never'):
