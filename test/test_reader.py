@@ -271,6 +271,21 @@ def test_unwritable_directory_is_one_line_error(tmp_path):
         recorder.stop()
 
 
+def test_existing_file_is_never_overwritten(tmp_path):
+    """A recording onto an existing file fails at start with one line; the file is untouched."""
+    path = tmp_path / 'earlier.mcap'
+    _record(path, n_blocks=5)
+    before = path.read_bytes()
+    recorder = Recorder(str(path), {}, dict, '0')
+    with pytest.raises(RecordingIOError) as info:
+        recorder.start()
+    recorder.stop()
+    message = str(info.value)
+    assert str(path) in message and 'refusing to overwrite' in message and '\n' not in message
+    assert path.read_bytes() == before
+    assert open_recording(path).message_count('/bearing/vibration') == 5
+
+
 DISK_FULL_SCRIPT = r"""
 import resource, signal, sys, time
 sys.path.insert(0, sys.argv[2])

@@ -158,11 +158,13 @@ def test_sigkill_keeps_closed_chunks(tmp_path):
     assert rec.parameters['n_rollers'] >= 3
 
 
-def test_unwritable_directory_node_keeps_simulating(tmp_path, listener):
+@pytest.mark.parametrize('case', ['directory_is_a_file', 'file_exists'])
+def test_unwritable_path_node_keeps_simulating(tmp_path, listener, case):
     """Recording to a path that cannot be created: error logged and in diagnostics, blocks on."""
     blocker = tmp_path / 'plain_file'
-    blocker.write_text('not a directory')
-    proc = _start_node(tmp_path, '-p', 'record_path:=%s/run.mcap' % blocker)
+    blocker.write_text('not a directory, or an earlier recording')
+    path = blocker / 'run.mcap' if case == 'directory_is_a_file' else blocker
+    proc = _start_node(tmp_path, '-p', 'record_path:=%s' % path)
     try:
         assert wait_for(lambda: listener.count(VIB) >= 20, 30.0)
         before = listener.count(VIB)
@@ -177,3 +179,6 @@ def test_unwritable_directory_node_keeps_simulating(tmp_path, listener):
     log = (tmp_path / 'node.log').read_text()
     assert 'recording stopped: cannot write recording' in log
     assert 'Traceback' not in log
+    assert blocker.read_text() == 'not a directory, or an earlier recording'
+    if case == 'file_exists':
+        assert 'refusing to overwrite' in values['recording_error']

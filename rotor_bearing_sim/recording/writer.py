@@ -149,7 +149,11 @@ class Ros2McapWriter:
             directory = os.path.dirname(os.path.abspath(self.path))
             if not os.path.isdir(directory):
                 raise FileNotFoundError(2, 'directory %s does not exist' % directory)
-            self._stream = open(self.path, 'wb')
+            if os.path.exists(self.path):
+                # like rosbag2, never overwrite: the file may hold an earlier run
+                raise FileExistsError(17, 'the file exists; refusing to overwrite an earlier '
+                                      "recording (delete it, or put '{stamp}' in the path)")
+            self._stream = open(self.path, 'xb')
             self._writer = Writer(
                 self._stream, chunk_size=_NEVER,  # chunks are closed here, and counted
                 compression=CompressionType.ZSTD, index_types=IndexType.ALL,
