@@ -144,7 +144,7 @@ class Ros2McapWriter:
             raise self.failed from error
 
     def create(self) -> None:
-        """Create the file and write the MCAP header (profile 'ros2')."""
+        """Create the file (never over an existing one) and write the MCAP 'ros2' header."""
         def _open():
             directory = os.path.dirname(os.path.abspath(self.path))
             if not os.path.isdir(directory):
