@@ -149,11 +149,13 @@ class Ros2McapWriter:
             directory = os.path.dirname(os.path.abspath(self.path))
             if not os.path.isdir(directory):
                 raise FileNotFoundError(2, 'directory %s does not exist' % directory)
-            if os.path.exists(self.path):
-                # like rosbag2, never overwrite: the file may hold an earlier run
-                raise FileExistsError(17, 'the file exists; refusing to overwrite an earlier '
-                                      "recording (delete it, or put '{stamp}' in the path)")
-            self._stream = open(self.path, 'xb')
+            try:
+                # 'x': like rosbag2, never overwrite; the file may hold an earlier run
+                self._stream = open(self.path, 'xb')
+            except FileExistsError as error:
+                raise FileExistsError(error.errno, 'the file exists; refusing to overwrite an '
+                                      "earlier recording (delete it, or put '{stamp}' in the "
+                                      'path)') from None
             self._writer = Writer(
                 self._stream, chunk_size=_NEVER,  # chunks are closed here, and counted
                 compression=CompressionType.ZSTD, index_types=IndexType.ALL,
