@@ -32,7 +32,8 @@ from rotor_bearing_sim.recording.writer import RecordingIOError
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64
 from test_recording_helpers import (block_message, FORCE_FIELDS, FORCE_RATE_HZ,
-                                    VIBRATION_FIELDS, VIBRATION_RATE_HZ, wait_for)
+                                    readable_message_count, VIBRATION_FIELDS,
+                                    VIBRATION_RATE_HZ, wait_for)
 import yaml
 
 N_BLOCKS = 120
@@ -241,13 +242,8 @@ def test_chunks_reach_disk_while_recording(tmp_path):
     path = tmp_path / 'live.mcap'
     recorder, _, _ = _record(path, n_blocks=50, stop=False)
     try:
-        def readable():
-            try:
-                return open_recording(path, warn=False).message_count(
-                    '/bearing/vibration') == 50
-            except (RecordingReadError, KeyError):
-                return False
-        assert wait_for(readable, timeout=5.0)
+        assert wait_for(lambda: readable_message_count(path, '/bearing/vibration') == 50,
+                        timeout=5.0)
         with pytest.warns(UnfinishedRecordingWarning, match='recovered'):
             assert not open_recording(path).recovery.complete
     finally:

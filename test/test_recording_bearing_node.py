@@ -24,11 +24,13 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
 from rclpy.qos import QoSProfile
-from rotor_bearing_sim.recording.reader import open_recording, RecordingReadError
+from rotor_bearing_sim.node.blocks import ns_from_stamp
+from rotor_bearing_sim.recording.reader import open_recording
 from rotor_bearing_sim.recording.schema import message_definition
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64
-from test_recording_helpers import decode_block, Listener, ros_env, stop_process, wait_for
+from test_recording_helpers import (decode_block, Listener, readable_message_count, ros_env,
+                                    stop_process, wait_for)
 
 DOMAIN_ID = 63
 VIB, FORCES = '/vibration', '/contact_forces'
@@ -53,17 +55,6 @@ def _start_node(tmp_path, *ros_args):
                             stderr=subprocess.STDOUT, cwd=tmp_path)
 
 
-def _count(path, topic=VIB):
-    try:
-        return open_recording(path, warn=False).message_count(topic)
-    except (RecordingReadError, KeyError):
-        return 0
-
-
-def _stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 def _check_contiguous(rec, topic, step_s):
     table = rec.table(topic)
     stamps = np.unique(table['stamp_s'])
@@ -81,7 +72,7 @@ def test_round_trip_sigint_equal_to_live(tmp_path, listener):
         pub = listener.node.create_publisher(Float64, '/speed_cmd', 10)
         assert wait_for(lambda: pub.get_subscription_count() > 0, 10.0)
         pub.publish(Float64(data=2000.0))
-        assert wait_for(lambda: _count(path, '/speed_cmd') >= 1, 10.0)
+        assert wait_for(lambda: readable_message_count(path, '/speed_cmd') >= 1, 10.0)
         assert wait_for(lambda: listener.count(VIB) >= 150, 10.0)
     finally:
         assert stop_process(proc, signal.SIGINT) == 0
@@ -98,13 +89,14 @@ def test_round_trip_sigint_equal_to_live(tmp_path, listener):
         by_stamp[int(stamps_ns[start])] = (start, end)
     live = listener.messages(VIB)
     assert len(live) >= 150
-    missing = [_stamp_ns(m) for m in live if _stamp_ns(m) not in by_stamp]
+    live_ns = [ns_from_stamp(m.header.stamp) for m in live]
+    missing = [ns for ns in live_ns if ns not in by_stamp]
     assert not missing, 'blocks published but not recorded, stamps (ns): %s' % missing
-    for msg in live:
-        start, end = by_stamp[_stamp_ns(msg)]
+    for msg, stamp_ns in zip(live, live_ns):
+        start, end = by_stamp[stamp_ns]
         table = decode_block(msg)
         for column, name in enumerate(('t', 'x', 'y', 'vx', 'vy', 'ax', 'ay')):
-            expected = table[:, column] + (_stamp_ns(msg) * 1e-9 if name == 't' else 0.0)
+            expected = table[:, column] + (stamp_ns * 1e-9 if name == 't' else 0.0)
             np.testing.assert_array_equal(vib[name][start:end], expected)
     forces = rec.contact_forces()
     assert forces['q'].shape[1] == rec.parameters['n_rollers']
@@ -117,8 +109,8 @@ def test_independent_decoder_and_rosbag2_schemas(tmp_path):
     path = tmp_path / 'short.mcap'
     proc = _start_node(tmp_path, '-p', 'record_path:=%s' % path)
     try:
-        assert wait_for(lambda: _count(path) >= 30 and _count(path, '/diagnostics') >= 1,
-                        30.0)
+        assert wait_for(lambda: readable_message_count(path, VIB) >= 30
+                        and readable_message_count(path, '/diagnostics') >= 1, 30.0)
     finally:
         stop_process(proc, signal.SIGTERM)  # exit code: the node's business (test_node_*)
     assert open_recording(path).recovery.complete
@@ -146,8 +138,8 @@ def test_sigkill_keeps_closed_chunks(tmp_path):
     path = tmp_path / 'killed.mcap'
     proc = _start_node(tmp_path, '-p', 'record_path:=%s' % path)
     try:
-        assert wait_for(lambda: _count(path) >= 150, 30.0)
-        seen = _count(path)
+        assert wait_for(lambda: readable_message_count(path, VIB) >= 150, 30.0)
+        seen = readable_message_count(path, VIB)
     finally:
         proc.kill()
         proc.wait(10)

@@ -48,6 +48,15 @@ def wait_for(condition, timeout: float, interval: float = 0.02) -> bool:
         time.sleep(interval)
 
 
+def readable_message_count(path, topic: str) -> int:
+    """Return how many `topic` messages a (possibly unfinished) file holds; 0 if unreadable."""
+    from rotor_bearing_sim.recording.reader import open_recording, RecordingReadError
+    try:
+        return open_recording(path, warn=False).message_count(topic)
+    except (RecordingReadError, KeyError):
+        return 0
+
+
 def block_message(fields, rate_hz: float, index: int, rng=None):
     """Return (PointCloud2, stamp_ns, table) of block `index` in our layout."""
     from sensor_msgs.msg import PointCloud2, PointField

@@ -19,12 +19,13 @@ import signal
 import numpy as np
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rotor_bearing_sim.node.blocks import ns_from_stamp
 from rotor_bearing_sim.recording.reader import open_recording, RecordingReadError
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
-from test_recording_helpers import (decode_block, Listener, start_fake_node, stop_process,
-                                    wait_for)
+from test_recording_helpers import (decode_block, Listener, readable_message_count,
+                                    start_fake_node, stop_process, wait_for)
 
 DOMAIN_ID = 61
 TOPICS = {'/vibration': (PointCloud2, QoSProfile(depth=100)),
@@ -41,17 +42,6 @@ def listener():
     node = Listener(DOMAIN_ID, TOPICS)
     yield node
     node.close()
-
-
-def _stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-def _readable_count(path, topic='/vibration'):
-    try:
-        return open_recording(path, warn=False).message_count(topic)
-    except (RecordingReadError, KeyError):
-        return 0
 
 
 def test_round_trip_sigint(tmp_path, listener):
@@ -77,13 +67,14 @@ def test_round_trip_sigint(tmp_path, listener):
     np.testing.assert_allclose(np.diff(v['t']), 5e-5, rtol=1e-6)
     live = listener.messages('/vibration')
     assert len(live) >= 40 and n_blocks >= len(live)
-    first = int(round(_stamp_ns(live[0]) / 1e7))
+    first = int(round(ns_from_stamp(live[0].header.stamp) / 1e7))
     for msg in live:
-        k = int(round(_stamp_ns(msg) / 1e7))
+        stamp_ns = ns_from_stamp(msg.header.stamp)
+        k = int(round(stamp_ns / 1e7))
         table = decode_block(msg)
         rows = slice(200 * k, 200 * (k + 1))
         np.testing.assert_array_equal(v['ay'][rows], table[:, 6])
-        np.testing.assert_array_equal(v['t'][rows], _stamp_ns(msg) * 1e-9 + table[:, 0])
+        np.testing.assert_array_equal(v['t'][rows], stamp_ns * 1e-9 + table[:, 0])
     assert k - first + 1 == len(live)  # the reliable subscription saw each block once
     forces = rec.contact_forces()
     assert forces['q'].shape == (100 * rec.message_count('/contact_forces'), 4)
@@ -104,8 +95,8 @@ def test_sigkill_keeps_closed_chunks(tmp_path, listener):
     proc = start_fake_node(DOMAIN_ID, '-p', 'record_path:=%s' % path,
                            log_path=tmp_path / 'node.log')
     try:
-        assert wait_for(lambda: _readable_count(path) >= 150, 20.0)
-        seen = _readable_count(path)
+        assert wait_for(lambda: readable_message_count(path, '/vibration') >= 150, 20.0)
+        seen = readable_message_count(path, '/vibration')
     finally:
         proc.kill()
         proc.wait(10)
@@ -150,7 +141,7 @@ def test_services_start_stop_topic_subset(tmp_path, listener):
         proc_cwd_path = response.message.split('recording to ', 1)[1]
         again = listener.call(Trigger, '/fake_bearing/start_recording')
         assert not again.success and 'already recording' in again.message
-        assert wait_for(lambda: _readable_count(proc_cwd_path) >= 30, 10.0)
+        assert wait_for(lambda: readable_message_count(proc_cwd_path, '/vibration') >= 30, 10.0)
         response = listener.call(Trigger, '/fake_bearing/stop_recording')
         assert response.success, response.message
     finally:
